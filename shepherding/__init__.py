@@ -1,0 +1,25 @@
+"""Communication-free shepherding with multiple steering agents (Li, Ogura, Wakamiya).
+
+A NumPy reference that follows the paper's equations (:func:`step`) and a compiled
+trial loop proven equal to it (:func:`simulate`, ``backend="fast"``).
+"""
+
+from shepherding.choices import ALGORITHMS, PATTERNS
+from shepherding.params import MODEL_VERSION, Params
+from shepherding.placement import initial_state
+from shepherding.reference import step
+from shepherding.simulate import SimulationResult, Trajectory, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ALGORITHMS",
+    "MODEL_VERSION",
+    "PATTERNS",
+    "Params",
+    "SimulationResult",
+    "Trajectory",
+    "initial_state",
+    "simulate",
+    "step",
+]

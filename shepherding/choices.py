@@ -1,0 +1,29 @@
+"""The algorithms and placements that exist, and the check of a trial's arguments."""
+
+from __future__ import annotations
+
+import numbers
+
+# proposed: Eq. (2) with alpha; fat: alpha = 0; fat_occ: FAT with occluded v_k2;
+# ots: Strombom's switching as the paper prints it; ots_strombom: with Strombom's
+# (2014) collecting point behind the farthest sheep (our addition, not the paper's).
+ALGORITHMS = ("proposed", "fat", "fat_occ", "ots", "ots_strombom")
+PATTERNS = ("bottom_left", "top_right", "surrounding")
+
+
+def check_trial(*, algorithm=None, pattern=None, M=None, seed=None) -> None:
+    """Raise a one-line ValueError for an unknown name, M < 1 or a negative seed."""
+    if algorithm is not None and algorithm not in ALGORITHMS:
+        raise ValueError(
+            f"algorithm={algorithm!r} is not known: use one of {', '.join(ALGORITHMS)}"
+        )
+    if pattern is not None and pattern not in PATTERNS:
+        raise ValueError(f"pattern={pattern!r} is not known: use one of {', '.join(PATTERNS)}")
+    if M is not None and not (_whole(M) and M >= 1):
+        raise ValueError(f"M={M!r} is not allowed: need a whole number of shepherds >= 1")
+    if seed is not None and not (_whole(seed) and seed >= 0):
+        raise ValueError(f"seed={seed!r} is not allowed: need a whole number >= 0")
+
+
+def _whole(value) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)

@@ -1,0 +1,117 @@
+"""Model parameters: the paper's Section 4.1 defaults, frozen and validated."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+# Bump when a change to the model alters any trial's result: stored trials of an
+# older version are never reused or pooled with newer ones.
+MODEL_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Params:
+    """Every number that shapes a trial (paper, Section 4.1, unless noted).
+
+    Sheep: ``N`` sheep start uniformly over the disc of radius ``sheep_radius`` at the
+    origin and move by ``c1 u1 + c2 u2 + c3 u3 + c4 u4`` (Eq. 1) seeing within ``r``.
+    Shepherds move by ``d1 v1 + d2 v2 + d3 v3 + d4 v4`` seeing within ``r_shepherd`` (r').
+    ``alpha`` weights closeness in the target rule (Eq. 2); ``theta`` is FAT-OCC's
+    occlusion angle; ``ots_radius`` / ``ots_offset`` are OTS's R^ots and d^ots.
+    ``alignment_sign`` is the sign in front of the alignment mean (the paper prints -1).
+    ``r_floor`` is the modified psi's floor radius. Placement geometry (not given by the
+    paper; our defaults): clusters of radius ``placement_spread`` centred
+    ``placement_distance`` from the origin, or a ring of that radius with each shepherd
+    moved within ``ring_jitter``.
+    """
+
+    N: int = 50
+    sheep_radius: float = 80.0
+    c1: float = 100.0
+    c2: float = 0.5
+    c3: float = 2.0
+    c4: float = 400.0
+    r: float = 20.0
+    goal: tuple[float, float] = (50.0, 50.0)
+    goal_radius: float = 20.0
+    r_floor: float = 3.0
+    d1: float = 2.5
+    d2: float = 100.0
+    d3: float = 1.0
+    d4: float = 2.0
+    r_shepherd: float = 100.0
+    alpha: float = 1.0
+    theta: float = 0.05
+    ots_radius: float = 25.0
+    ots_offset: float = 4.0
+    alignment_sign: int = -1
+    max_steps: int = 3000
+    placement_distance: float = 100.0
+    placement_spread: float = 15.0
+    ring_jitter: float = 4.5
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _coerce(f.name, getattr(self, f.name), f.type))
+        if self.N < 1:
+            raise ValueError(f"N={self.N} is not allowed: need at least 1 sheep")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps={self.max_steps} is not allowed: must be >= 1")
+        if self.alignment_sign not in (-1, 1):
+            raise ValueError(f"alignment_sign={self.alignment_sign} is not allowed: use -1 or +1")
+        for name in ("sheep_radius", "r", "goal_radius", "r_floor", "r_shepherd"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be > 0")
+        nonnegative = (
+            "c1",
+            "c2",
+            "c3",
+            "c4",
+            "d1",
+            "d2",
+            "d3",
+            "d4",
+            "alpha",
+            "theta",
+            "ots_radius",
+            "ots_offset",
+            "placement_distance",
+            "placement_spread",
+            "ring_jitter",
+        )
+        for name in nonnegative:
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be >= 0")
+
+    def replace(self, **changes) -> Params:
+        """A copy with some fields changed (validated like a new one)."""
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        """Field name -> value, with ``goal`` as a tuple."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def _coerce(name: str, value, kind: str):
+    """``value`` as the field's type (int, float or a float pair), finite, or ValueError."""
+    if kind == "tuple[float, float]":
+        try:
+            pair = tuple(float(v) for v in value)
+        except (TypeError, ValueError):
+            pair = ()
+        if len(pair) != 2 or not all(math.isfinite(v) for v in pair):
+            raise ValueError(f"{name}={value!r} is not allowed: give two finite numbers (x, y)")
+        return pair
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ValueError(f"{name}={value!r} is not allowed: must be a finite number")
+    if kind == "int":
+        if not number.is_integer():
+            raise ValueError(f"{name}={value!r} is not allowed: must be a whole number")
+        return int(number)
+    return number

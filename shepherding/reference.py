@@ -1,0 +1,33 @@
+"""One synchronous step of the whole world: the readable NumPy specification."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shepherding.choices import check_trial
+from shepherding.params import Params
+from shepherding.sheep import sheep_moves
+from shepherding.shepherds import shepherd_moves
+
+
+def step(
+    algorithm: str,
+    sheep: np.ndarray,
+    shepherds: np.ndarray,
+    prev_sheep_move: np.ndarray,
+    params: Params,
+):
+    """Advance every agent from the state at t (Sections 2-3, all updates synchronous).
+
+    sheep [N, 2], shepherds [M, 2], prev_sheep_move [N, 2] = u(t-1) (zeros at t = 0).
+    Returns (sheep(t+1), shepherds(t+1), u(t), v(t)).
+    """
+    check_trial(algorithm=algorithm)
+    sheep_move = sheep_moves(sheep, shepherds, prev_sheep_move, params)
+    shepherd_move = shepherd_moves(algorithm, sheep, shepherds, params)
+    return sheep + sheep_move, shepherds + shepherd_move, sheep_move, shepherd_move
+
+
+def in_goal(sheep: np.ndarray, params: Params) -> np.ndarray:
+    """Which sheep lie in the closed goal disc; shape [N]."""
+    return np.linalg.norm(sheep - np.asarray(params.goal), axis=-1) <= params.goal_radius

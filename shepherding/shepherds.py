@@ -1,0 +1,115 @@
+"""Shepherd movement, Section 3: q_k(t+1) = q_k(t) + sum_m d_m v_km(t).
+
+The algorithms differ only in the target xi_k (Eq. 2, or OTS's collecting point) and,
+for FAT-OCC, in which sheep v_k2 averages over. Shapes: sheep [N, 2], shepherds [M, 2].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shepherding.operators import masked_mean, neighbours, phi, psi
+from shepherding.params import Params
+
+
+def nearer_target(
+    sheep: np.ndarray, shepherds: np.ndarray, seen: np.ndarray, alpha: float, goal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """xi_k = argmax_{j in N'_k} (|p_j - x_g| - alpha |p_j - q_k|), Eq. (2).
+
+    Lowest index on ties. Returns (targets [M, 2], has_target [M]); a shepherd that
+    sees no sheep has no target.
+    """
+    to_goal = np.linalg.norm(sheep - goal, axis=-1)[None, :]
+    to_shepherd = np.linalg.norm(sheep[None, :, :] - shepherds[:, None, :], axis=-1)
+    score = np.where(seen, to_goal - alpha * to_shepherd, -np.inf)
+    return sheep[np.argmax(score, axis=1)], seen.any(axis=1)
+
+
+def ots_target(
+    sheep: np.ndarray, goal: np.ndarray, params: Params, behind_farthest: bool
+) -> np.ndarray:
+    """Online target switching (Section 4.2.4), one point for every shepherd.
+
+    pbar is the flock's centre, p# the sheep farthest from it (lowest index on ties).
+    Gathered (|p# - pbar| <= R^ots): drive from pbar + d phi(pbar - x_g). Otherwise
+    collect from pbar + d phi(p# - pbar) as the paper prints it, or, with
+    ``behind_farthest``, from p# + d phi(p# - pbar) as in Strombom et al. (2014).
+    """
+    centre = sheep.mean(axis=0)
+    farthest = sheep[np.argmax(np.linalg.norm(sheep - centre, axis=-1))]
+    if np.linalg.norm(farthest - centre) <= params.ots_radius:
+        return centre + params.ots_offset * phi(centre - goal)
+    base = farthest if behind_farthest else centre
+    return base + params.ots_offset * phi(farthest - centre)
+
+
+def visible_under_occlusion(offsets: np.ndarray, seen: np.ndarray, theta: float) -> np.ndarray:
+    """N'_k,occ of FAT-OCC (Section 4.2.3) for one shepherd.
+
+    Visit the seen sheep nearest first (stable on ties) and keep one iff its bearing
+    atan2(p_j - q_k) differs by more than theta (wrapped into [-pi, pi]) from that of
+    every sheep already kept. offsets: [N, 2] = p_j - q_k; seen: [N]; returns [N] mask.
+    """
+    bearing = np.arctan2(offsets[:, 1], offsets[:, 0])
+    distance = np.linalg.norm(offsets, axis=-1)
+    kept = np.zeros_like(seen)
+    for j in np.flatnonzero(seen)[np.argsort(distance[seen], kind="stable")]:
+        gap = np.angle(np.exp(1j * (bearing[j] - bearing[kept])))
+        if np.all(np.abs(gap) > theta):
+            kept[j] = True
+    return kept
+
+
+def chase(targets: np.ndarray, has_target: np.ndarray, shepherds: np.ndarray) -> np.ndarray:
+    """v_k1 = phi(xi_k - q_k); zero for a shepherd with no target."""
+    return np.where(has_target[:, None], phi(targets - shepherds), 0.0)
+
+
+def keep_distance(offsets: np.ndarray, seen: np.ndarray, r_floor: float) -> np.ndarray:
+    """v_k2 = -mean_{j in N'_k} psi(p_j - q_k), Eq. (3)."""
+    return -masked_mean(psi(offsets, r_floor), seen)
+
+
+def away_from_goal(shepherds: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """v_k3 = -phi(x_g - q_k)."""
+    return -phi(goal - shepherds)
+
+
+def spread_out(
+    shepherds: np.ndarray, goal: np.ndarray, r_shepherd: float, r_floor: float
+) -> np.ndarray:
+    """v_k4 = -|x_g - q_k| mean_{l in M'_k} psi(q_l - q_k)."""
+    offsets = shepherds[None, :, :] - shepherds[:, None, :]  # [k, l] = q_l - q_k
+    seen = neighbours(np.linalg.norm(offsets, axis=-1), r_shepherd)
+    weight = np.linalg.norm(goal - shepherds, axis=-1, keepdims=True)
+    return -weight * masked_mean(psi(offsets, r_floor), seen)
+
+
+def shepherd_moves(
+    algorithm: str, sheep: np.ndarray, shepherds: np.ndarray, params: Params
+) -> np.ndarray:
+    """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 for every shepherd; shape [M, 2]."""
+    goal = np.asarray(params.goal)
+    offsets = sheep[None, :, :] - shepherds[:, None, :]  # [k, j] = p_j - q_k
+    seen = neighbours(np.linalg.norm(offsets, axis=-1), params.r_shepherd)
+    if algorithm in ("ots", "ots_strombom"):
+        point = ots_target(sheep, goal, params, behind_farthest=algorithm == "ots_strombom")
+        targets, has_target = np.broadcast_to(point, shepherds.shape), np.ones(len(shepherds), bool)
+    else:
+        alpha = params.alpha if algorithm == "proposed" else 0.0
+        targets, has_target = nearer_target(sheep, shepherds, seen, alpha, goal)
+    repelled_by = seen
+    if algorithm == "fat_occ":
+        repelled_by = np.array(
+            [
+                visible_under_occlusion(o, s, params.theta)
+                for o, s in zip(offsets, seen, strict=True)
+            ]
+        ).reshape(seen.shape)
+    return (
+        params.d1 * chase(targets, has_target, shepherds)
+        + params.d2 * keep_distance(offsets, repelled_by, params.r_floor)
+        + params.d3 * away_from_goal(shepherds, goal)
+        + params.d4 * spread_out(shepherds, goal, params.r_shepherd, params.r_floor)
+    )
