@@ -8,7 +8,7 @@ from shepherding.choices import ALGORITHMS, PATTERNS
 from shepherding.params import MODEL_VERSION, Params
 from shepherding.placement import initial_state
 from shepherding.reference import step
-from shepherding.simulate import SimulationResult, Trajectory, simulate
+from shepherding.trial import SimulationResult, Trajectory, simulate
 
 __version__ = "0.1.0"
 

@@ -96,6 +96,8 @@ class Params:
 
 def _coerce(name: str, value, kind: str):
     """``value`` as the field's type (int, float or a float pair), finite, or ValueError."""
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{name}={value!r} is not allowed: must be a number, not text")
     if kind == "tuple[float, float]":
         try:
             pair = tuple(float(v) for v in value)
