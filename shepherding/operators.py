@@ -15,9 +15,11 @@ def psi(x: np.ndarray, r_floor: float) -> np.ndarray:
     """The modified potential psi of Section 4.1 over the last axis.
 
     x / |x|^3 when |x| >= r_floor, x / (|x| r_floor^2) when 0 < |x| < r_floor, 0 at 0.
+    |x|^3 is |x| * |x| * |x|: plain IEEE products, the same on every CPU (``**3`` goes
+    through a SIMD power whose last bit varies), so the kernel can match it exactly.
     """
     norm = np.linalg.norm(x, axis=-1, keepdims=True)
-    scale = np.where(norm >= r_floor, norm**3, norm * r_floor**2)
+    scale = np.where(norm >= r_floor, norm * norm * norm, norm * (r_floor * r_floor))
     return np.divide(x, scale, out=np.zeros_like(x, dtype=float), where=norm > 0)
 
 

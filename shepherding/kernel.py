@@ -1,0 +1,633 @@
+"""The compiled fast path: the trial loop of the NumPy reference, in numba.
+
+Every term uses the reference's formula and is summed in the reference's order (over
+neighbours in increasing index), and with the same operations (``|x|^3`` as ``|x| |x| |x|``,
+as in the reference), so one step equals :func:`shepherding.step` bit for bit, FAT-OCC's
+bearing test aside (see :func:`occlusion_visible`). Compiled with ``cache=True``,
+without fastmath or threads, so a trial is bit-for-bit repeatable.
+
+Layout: :func:`sheep_moves`, :func:`shepherd_targets`, :func:`shepherd_moves` (with
+FAT-OCC's :func:`occlusion_visible`), :func:`advance` (one synchronous step in place)
+and :func:`run_trial` (the loop); :func:`simulate_fast` is what ``simulate`` calls.
+Parameters travel as one float64 array indexed by the constants below. Equation numbers
+are the paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from shepherding.choices import ALGORITHMS, check_trial
+from shepherding.params import Params
+from shepherding.trial import SimulationResult, Trajectory
+
+# Algorithm codes the kernel branches on.
+PROPOSED, FAT, FAT_OCC, OTS, OTS_STROMBOM = range(5)
+ALGORITHM_CODES = {
+    "proposed": PROPOSED,
+    "fat": FAT,
+    "fat_occ": FAT_OCC,
+    "ots": OTS,
+    "ots_strombom": OTS_STROMBOM,
+}
+if set(ALGORITHM_CODES) != set(ALGORITHMS):
+    raise ImportError("shepherding.kernel does not implement every algorithm in ALGORITHMS")
+
+# Slots of the model array made by pack_model (one Params field each; the goal takes two).
+(
+    C1,
+    C2,
+    C3,
+    C4,
+    R,
+    GOAL_X,
+    GOAL_Y,
+    GOAL_RADIUS,
+    R_FLOOR,
+    D1,
+    D2,
+    D3,
+    D4,
+    R_SHEPHERD,
+    ALPHA,
+    THETA,
+    OTS_RADIUS,
+    OTS_OFFSET,
+    ALIGNMENT_SIGN,
+) = range(19)
+MODEL_SIZE = 19
+
+# Squared distances this far above r^2 are certainly outside the open disc of radius r,
+# so the exact test on sqrt(d2) is skipped for them (a shortcut, never a change of set).
+_REACH_MARGIN = 1.0 + 1e-9
+# Occlusion tests whose cosine lies within this of cos(theta) (a bearing gap within
+# about 1e-9 / sin(theta) of theta) are decided by the reference's own atan2 formula.
+_GAP_GUARD = 1e-9
+
+
+def pack_model(params: Params) -> np.ndarray:
+    """The model array [MODEL_SIZE] the kernel reads, from ``params`` (N and max_steps
+    travel separately: N is the sheep array's length)."""
+    model = np.empty(MODEL_SIZE)
+    model[C1], model[C2], model[C3], model[C4] = params.c1, params.c2, params.c3, params.c4
+    model[R] = params.r
+    model[GOAL_X], model[GOAL_Y] = params.goal
+    model[GOAL_RADIUS] = params.goal_radius
+    model[R_FLOOR] = params.r_floor
+    model[D1], model[D2], model[D3], model[D4] = params.d1, params.d2, params.d3, params.d4
+    model[R_SHEPHERD] = params.r_shepherd
+    model[ALPHA] = params.alpha
+    model[THETA] = params.theta
+    model[OTS_RADIUS] = params.ots_radius
+    model[OTS_OFFSET] = params.ots_offset
+    model[ALIGNMENT_SIGN] = params.alignment_sign
+    return model
+
+
+# --------------------------------------------------------------------------- operators
+
+
+@njit(cache=True, error_model="numpy")
+def _phi(x, y):
+    """phi(x) = x / |x|, phi(0) = 0 (Section 2)."""
+    norm = math.sqrt(x * x + y * y)
+    if norm > 0.0:
+        return x / norm, y / norm
+    return 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _psi_scale(norm, r_floor):
+    """Denominator of the modified psi (Section 4.1): |x|^3 if |x| >= r_floor, else
+    |x| r_floor^2; the caller skips |x| = 0, where psi is 0."""
+    if norm >= r_floor:
+        return norm * norm * norm
+    return norm * (r_floor * r_floor)
+
+
+@njit(cache=True, error_model="numpy")
+def _mean(total, count):
+    """total / count, or 0 for an empty set (the paper's rule after Eq. 1)."""
+    if count > 0:
+        return total / count
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _numpy_sum(values, n):
+    """sum(values[:n]) in NumPy's pairwise order, so path lengths match the reference."""
+    if n < 8:
+        total = 0.0
+        for i in range(n):
+            total += values[i]
+        return total
+    if n <= 128:
+        r0, r1, r2, r3 = values[0], values[1], values[2], values[3]
+        r4, r5, r6, r7 = values[4], values[5], values[6], values[7]
+        i = 8
+        while i < n - n % 8:
+            r0 += values[i]
+            r1 += values[i + 1]
+            r2 += values[i + 2]
+            r3 += values[i + 3]
+            r4 += values[i + 4]
+            r5 += values[i + 5]
+            r6 += values[i + 6]
+            r7 += values[i + 7]
+            i += 8
+        total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            total += values[i]
+            i += 1
+        return total
+    half = n // 2
+    half -= half % 8
+    return _numpy_sum(values[:half], half) + _numpy_sum(values[half:], n - half)
+
+
+# --------------------------------------------------------------------------- sheep
+
+
+@njit(cache=True)
+def sheep_work(N):
+    """Scratch for sheep_moves: (heading, separation, alignment, cohesion, repulsion
+    sums [N, 2], neighbour counts [N], shepherd counts [N])."""
+    return (
+        np.empty((N, 2)),
+        np.empty((N, 2)),
+        np.empty((N, 2)),
+        np.empty((N, 2)),
+        np.empty((N, 2)),
+        np.empty(N, np.int64),
+        np.empty(N, np.int64),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def sheep_moves(sheep, shepherds, prev_move, model, move, work):
+    """u_i(t) = c1 u_i1 + c2 u_i2 + c3 u_i3 + c4 u_i4 (Section 2, Eq. 1) into move [N, 2].
+
+    sheep [N, 2], shepherds [M, 2], prev_move [N, 2] = u(t-1). Each pair of sheep is
+    visited once (i < j); its terms reach sheep i and j in increasing partner index,
+    the reference's order, and psi(-x) = -psi(x) exactly. work: from sheep_work(N).
+    """
+    heading, sep, ali, coh, rep, count, rep_count = work
+    N, M = sheep.shape[0], shepherds.shape[0]
+    r, r_floor, sign = model[R], model[R_FLOOR], model[ALIGNMENT_SIGN]
+    reach2 = r * r * _REACH_MARGIN
+    for i in range(N):
+        heading[i, 0], heading[i, 1] = _phi(prev_move[i, 0], prev_move[i, 1])
+        for a in range(2):
+            sep[i, a] = 0.0
+            ali[i, a] = 0.0
+            coh[i, a] = 0.0
+            rep[i, a] = 0.0
+        count[i] = 0
+        rep_count[i] = 0
+    for i in range(N):
+        xi, yi = sheep[i, 0], sheep[i, 1]
+        for j in range(i + 1, N):
+            dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
+            d2 = dx * dx + dy * dy
+            if d2 >= reach2:
+                continue
+            d = math.sqrt(d2)
+            if not (0.0 < d < r):  # N_i(t): 0 < |p_j - p_i| < r
+                continue
+            scale = _psi_scale(d, r_floor)
+            px, py = dx / scale, dy / scale
+            fx, fy = dx / d, dy / d
+            sep[i, 0] += px
+            sep[i, 1] += py
+            sep[j, 0] -= px
+            sep[j, 1] -= py
+            coh[i, 0] += fx
+            coh[i, 1] += fy
+            coh[j, 0] -= fx
+            coh[j, 1] -= fy
+            ali[i, 0] += heading[j, 0]
+            ali[i, 1] += heading[j, 1]
+            ali[j, 0] += heading[i, 0]
+            ali[j, 1] += heading[i, 1]
+            count[i] += 1
+            count[j] += 1
+    for i in range(N):
+        for ell in range(M):
+            dx, dy = shepherds[ell, 0] - sheep[i, 0], shepherds[ell, 1] - sheep[i, 1]
+            d2 = dx * dx + dy * dy
+            if d2 >= reach2:
+                continue
+            d = math.sqrt(d2)
+            if 0.0 < d < r:  # M_i(t)
+                scale = _psi_scale(d, r_floor)
+                rep[i, 0] += dx / scale
+                rep[i, 1] += dy / scale
+                rep_count[i] += 1
+    c1, c2, c3, c4 = model[C1], model[C2], model[C3], model[C4]
+    for i in range(N):
+        n, nl = count[i], rep_count[i]
+        for a in range(2):
+            u1 = -_mean(sep[i, a], n)
+            u2 = sign * _mean(ali[i, a], n)
+            u3 = _mean(coh[i, a], n)
+            u4 = -_mean(rep[i, a], nl)
+            move[i, a] = c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4
+
+
+# --------------------------------------------------------------------------- shepherds
+
+
+@njit(cache=True)
+def shepherd_work(N):
+    """Scratch for the shepherd functions, [N] each: (to_goal, seen, distance, and for
+    FAT-OCC order, sort buffer, unit offsets x and y, kept list, kept flags)."""
+    return (
+        np.empty(N),
+        np.empty(N, np.int64),
+        np.empty(N),
+        np.empty(N, np.int64),
+        np.empty(N, np.int64),
+        np.empty(N),
+        np.empty(N),
+        np.empty(N, np.int64),
+        np.empty(N, np.bool_),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _ots_point(sheep, model, behind_farthest):
+    """OTS's xi^ots (Section 4.2.4): pbar + d phi(pbar - x_g) when gathered
+    (|p# - pbar| <= R^ots), else pbar + d phi(p# - pbar), or from p# with
+    ``behind_farthest`` (Strombom et al. 2014). p#: lowest index on ties."""
+    N = sheep.shape[0]
+    sx, sy = 0.0, 0.0
+    for i in range(N):
+        sx += sheep[i, 0]
+        sy += sheep[i, 1]
+    cx, cy = sx / N, sy / N
+    far, far_d = 0, -math.inf
+    for i in range(N):
+        dx, dy = sheep[i, 0] - cx, sheep[i, 1] - cy
+        d = math.sqrt(dx * dx + dy * dy)
+        if d > far_d:
+            far, far_d = i, d
+    offset = model[OTS_OFFSET]
+    if far_d <= model[OTS_RADIUS]:
+        ux, uy = _phi(cx - model[GOAL_X], cy - model[GOAL_Y])
+        return cx + offset * ux, cy + offset * uy
+    fx, fy = sheep[far, 0], sheep[far, 1]
+    ux, uy = _phi(fx - cx, fy - cy)
+    if behind_farthest:
+        return fx + offset * ux, fy + offset * uy
+    return cx + offset * ux, cy + offset * uy
+
+
+@njit(cache=True, error_model="numpy")
+def shepherd_targets(algorithm, sheep, shepherds, model, targets, has_target, work):
+    """xi_k for every shepherd into targets [M, 2] and has_target [M].
+
+    proposed / fat / fat_occ: argmax over N'_k(t) of |p_j - x_g| - alpha |p_j - q_k|,
+    Eq. (3), with alpha = 0 for FAT; lowest index on ties; no target if N'_k is empty.
+    ots / ots_strombom: the one collecting or driving point for every shepherd.
+    """
+    N, M = sheep.shape[0], shepherds.shape[0]
+    if algorithm == OTS or algorithm == OTS_STROMBOM:
+        x, y = _ots_point(sheep, model, algorithm == OTS_STROMBOM)
+        for k in range(M):
+            targets[k, 0], targets[k, 1] = x, y
+            has_target[k] = True
+        return
+    to_goal = work[0]  # the first item of shepherd_work
+    alpha = model[ALPHA] if algorithm == PROPOSED else 0.0
+    gx, gy, r_shepherd = model[GOAL_X], model[GOAL_Y], model[R_SHEPHERD]
+    for j in range(N):
+        dx, dy = sheep[j, 0] - gx, sheep[j, 1] - gy
+        to_goal[j] = math.sqrt(dx * dx + dy * dy)
+    for k in range(M):
+        best, best_score = -1, -math.inf
+        for j in range(N):
+            dx, dy = sheep[j, 0] - shepherds[k, 0], sheep[j, 1] - shepherds[k, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            if 0.0 < d < r_shepherd:  # N'_k(t)
+                score = to_goal[j] - alpha * d
+                if score > best_score:
+                    best, best_score = j, score
+        has_target[k] = best >= 0
+        chosen = max(best, 0)
+        targets[k, 0], targets[k, 1] = sheep[chosen, 0], sheep[chosen, 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _stable_sort(keys, items, n, buffer):
+    """Sort items[:n] by keys[items] (bottom-up merge sort, equal keys keep their order)."""
+    src, dst = items, buffer
+    width, swapped = 1, False
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid, hi = min(lo + width, n), min(lo + 2 * width, n)
+            a, b = lo, mid
+            for out in range(lo, hi):
+                if b < hi and (a >= mid or keys[src[b]] < keys[src[a]]):
+                    dst[out] = src[b]
+                    b += 1
+                else:
+                    dst[out] = src[a]
+                    a += 1
+        src, dst = dst, src
+        swapped = not swapped
+        width *= 2
+    if swapped:
+        for m in range(n):
+            items[m] = src[m]
+
+
+@njit(cache=True, error_model="numpy")
+def _reference_gap(ax, ay, bx, by):
+    """|angle(exp(i (atan2(a) - atan2(b))))|, the reference's wrapped bearing gap."""
+    gap = math.atan2(ay, ax) - math.atan2(by, bx)
+    return abs(math.atan2(math.sin(gap), math.cos(gap)))
+
+
+@njit(cache=True, error_model="numpy")
+def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
+    """N'_k,occ of FAT-OCC (Section 4.2.3) for the shepherd at (qx, qy): sets kept[j].
+
+    work's seen[:n_seen] lists N'_k in increasing index and distance[j] = |p_j - q_k|.
+    Visit them nearest first (stable on ties) and keep one iff its bearing
+    atan2(p_j - q_k) differs by more than theta, wrapped into [-pi, pi], from that of
+    every sheep kept so far. The wrapped gap is the angle between the unit offsets, so
+    for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
+    threshold (and for theta >= pi) the reference's atan2 form decides.
+    """
+    _, seen, distance, order, buffer, unit_x, unit_y, kept_list, kept = work
+    for m in range(n_seen):
+        j = seen[m]
+        order[m] = j
+        kept[j] = False
+        unit_x[j] = (sheep[j, 0] - qx) / distance[j]
+        unit_y[j] = (sheep[j, 1] - qy) / distance[j]
+    _stable_sort(distance, order, n_seen, buffer)
+    cos_theta = math.cos(theta)
+    by_cosine = theta < math.pi
+    n_kept = 0
+    for m in range(n_seen):
+        j = order[m]
+        visible = True
+        for c in range(n_kept):
+            ell = kept_list[c]
+            if by_cosine:
+                dot = unit_x[j] * unit_x[ell] + unit_y[j] * unit_y[ell]
+                if dot < cos_theta - _GAP_GUARD:
+                    continue
+                if dot > cos_theta + _GAP_GUARD:
+                    visible = False
+                    break
+            ax, ay = sheep[j, 0] - qx, sheep[j, 1] - qy
+            bx, by = sheep[ell, 0] - qx, sheep[ell, 1] - qy
+            if not _reference_gap(ax, ay, bx, by) > theta:
+                visible = False
+                break
+        if visible:
+            kept[j] = True
+            kept_list[n_kept] = j
+            n_kept += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _keep_distance(sheep, qx, qy, model, occluded, work):
+    """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4)."""
+    _, seen, distance, _, _, _, _, _, kept = work
+    N = sheep.shape[0]
+    r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
+    reach2 = r_shepherd * r_shepherd * _REACH_MARGIN
+    n_seen = 0
+    for j in range(N):
+        dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+        d2 = dx * dx + dy * dy
+        if d2 >= reach2:
+            continue
+        d = math.sqrt(d2)
+        if 0.0 < d < r_shepherd:  # N'_k(t)
+            seen[n_seen] = j
+            distance[j] = d
+            n_seen += 1
+    if occluded:
+        occlusion_visible(sheep, qx, qy, n_seen, model[THETA], work)
+    sx, sy, n = 0.0, 0.0, 0
+    for m in range(n_seen):
+        j = seen[m]
+        if occluded and not kept[j]:
+            continue
+        scale = _psi_scale(distance[j], r_floor)
+        sx += (sheep[j, 0] - qx) / scale
+        sy += (sheep[j, 1] - qy) / scale
+        n += 1
+    return -_mean(sx, n), -_mean(sy, n)
+
+
+@njit(cache=True, error_model="numpy")
+def _spread_out(shepherds, k, model):
+    """v_k4 = -|x_g - q_k| mean over M'_k of psi(q_l - q_k) (Section 3)."""
+    qx, qy = shepherds[k, 0], shepherds[k, 1]
+    r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
+    sx, sy, n = 0.0, 0.0, 0
+    for ell in range(shepherds.shape[0]):
+        dx, dy = shepherds[ell, 0] - qx, shepherds[ell, 1] - qy
+        d = math.sqrt(dx * dx + dy * dy)
+        if 0.0 < d < r_shepherd:  # M'_k(t)
+            scale = _psi_scale(d, r_floor)
+            sx += dx / scale
+            sy += dy / scale
+            n += 1
+    wx, wy = model[GOAL_X] - qx, model[GOAL_Y] - qy
+    weight = math.sqrt(wx * wx + wy * wy)
+    return -weight * _mean(sx, n), -weight * _mean(sy, n)
+
+
+@njit(cache=True, error_model="numpy")
+def shepherd_moves(algorithm, sheep, shepherds, targets, has_target, model, move, work):
+    """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 (Section 3) into move [M, 2].
+
+    v_k1 = phi(xi_k - q_k) (0 without a target), v_k2 Eq. (4), v_k3 = -phi(x_g - q_k),
+    v_k4 the goal-weighted repulsion between shepherds. work: from shepherd_work(N).
+    """
+    occluded = algorithm == FAT_OCC
+    d1, d2, d3, d4 = model[D1], model[D2], model[D3], model[D4]
+    for k in range(shepherds.shape[0]):
+        qx, qy = shepherds[k, 0], shepherds[k, 1]
+        v1x, v1y = 0.0, 0.0
+        if has_target[k]:
+            v1x, v1y = _phi(targets[k, 0] - qx, targets[k, 1] - qy)
+        v2x, v2y = _keep_distance(sheep, qx, qy, model, occluded, work)
+        gx, gy = _phi(model[GOAL_X] - qx, model[GOAL_Y] - qy)
+        v3x, v3y = -gx, -gy
+        v4x, v4y = _spread_out(shepherds, k, model)
+        move[k, 0] = d1 * v1x + d2 * v2x + d3 * v3x + d4 * v4x
+        move[k, 1] = d1 * v1y + d2 * v2y + d3 * v3y + d4 * v4y
+
+
+# --------------------------------------------------------------------------- steps, trials
+
+
+@njit(cache=True, error_model="numpy")
+def advance(
+    algorithm,
+    sheep,
+    shepherds,
+    prev_sheep_move,
+    model,
+    sheep_move,
+    shepherd_move,
+    targets,
+    has_target,
+    sheep_scratch,
+    shepherd_scratch,
+):
+    """One synchronous step in place (Sections 2-3): u(t) into sheep_move and v(t) into
+    shepherd_move, both from the state at t, then p += u and q += v."""
+    sheep_moves(sheep, shepherds, prev_sheep_move, model, sheep_move, sheep_scratch)
+    shepherd_targets(algorithm, sheep, shepherds, model, targets, has_target, shepherd_scratch)
+    shepherd_moves(
+        algorithm, sheep, shepherds, targets, has_target, model, shepherd_move, shepherd_scratch
+    )
+    for i in range(sheep.shape[0]):
+        sheep[i, 0] += sheep_move[i, 0]
+        sheep[i, 1] += sheep_move[i, 1]
+    for k in range(shepherds.shape[0]):
+        shepherds[k, 0] += shepherd_move[k, 0]
+        shepherds[k, 1] += shepherd_move[k, 1]
+
+
+@njit(cache=True)
+def step_fast(algorithm, sheep, shepherds, prev_sheep_move, model):
+    """One step from copies of the state: (sheep(t+1), shepherds(t+1), u(t), v(t)),
+    like :func:`shepherding.step`. algorithm: a code from ALGORITHM_CODES."""
+    N, M = sheep.shape[0], shepherds.shape[0]
+    sheep1, shepherds1 = sheep.copy(), shepherds.copy()
+    sheep_move, shepherd_move = np.empty((N, 2)), np.empty((M, 2))
+    targets, has_target = np.empty((M, 2)), np.empty(M, np.bool_)
+    advance(
+        algorithm,
+        sheep1,
+        shepherds1,
+        prev_sheep_move,
+        model,
+        sheep_move,
+        shepherd_move,
+        targets,
+        has_target,
+        sheep_work(N),
+        shepherd_work(N),
+    )
+    return sheep1, shepherds1, sheep_move, shepherd_move
+
+
+@njit(cache=True, error_model="numpy")
+def count_in_goal(sheep, model):
+    """How many sheep lie in the closed goal disc |p_i - x_g| <= R^g."""
+    gx, gy, radius = model[GOAL_X], model[GOAL_Y], model[GOAL_RADIUS]
+    inside = 0
+    for i in range(sheep.shape[0]):
+        dx, dy = sheep[i, 0] - gx, sheep[i, 1] - gy
+        if math.sqrt(dx * dx + dy * dy) <= radius:
+            inside += 1
+    return inside
+
+
+@njit(cache=True, error_model="numpy")
+def run_trial(algorithm, sheep, shepherds, model, max_steps, record, sheep_path, shepherd_path):
+    """Step until every sheep is in the goal (checked after each step) or max_steps.
+
+    sheep [N, 2] and shepherds [M, 2] are advanced in place; with ``record`` the states
+    at t = 0..steps go to sheep_path [max_steps+1, N, 2] and shepherd_path. Returns
+    (success, steps, travelled = sum_t sum_k |v_k(t)|, sheep in goal at the end).
+    """
+    N, M = sheep.shape[0], shepherds.shape[0]
+    prev_move, move = np.zeros((N, 2)), np.zeros((N, 2))  # u(-1) = 0
+    shepherd_move, speeds = np.empty((M, 2)), np.empty(M)
+    targets, has_target = np.empty((M, 2)), np.empty(M, np.bool_)
+    sheep_scratch, shepherd_scratch = sheep_work(N), shepherd_work(N)
+    if record:
+        sheep_path[0] = sheep
+        shepherd_path[0] = shepherds
+    travelled, steps, inside = 0.0, 0, 0
+    while steps < max_steps:
+        steps += 1
+        advance(
+            algorithm,
+            sheep,
+            shepherds,
+            prev_move,
+            model,
+            move,
+            shepherd_move,
+            targets,
+            has_target,
+            sheep_scratch,
+            shepherd_scratch,
+        )
+        for k in range(M):
+            vx, vy = shepherd_move[k, 0], shepherd_move[k, 1]
+            speeds[k] = math.sqrt(vx * vx + vy * vy)
+        travelled += _numpy_sum(speeds, M)
+        if record:
+            sheep_path[steps] = sheep
+            shepherd_path[steps] = shepherds
+        prev_move, move = move, prev_move
+        inside = count_in_goal(sheep, model)
+        if inside == N:
+            break
+    return inside == N, steps, travelled, inside
+
+
+# --------------------------------------------------------------------------- Python side
+
+
+def _state(array, name: str, rows: int | None = None) -> np.ndarray:
+    """A C-ordered float64 copy of a [rows, 2] array (the kernel moves it in place and
+    does not check bounds, so shapes are checked here)."""
+    state = np.array(array, dtype=np.float64, order="C", copy=True)
+    if state.ndim != 2 or state.shape[1] != 2 or len(state) < 1:
+        raise ValueError(f"{name} has shape {state.shape}: need [n, 2] with n >= 1")
+    if rows is not None and len(state) != rows:
+        raise ValueError(f"{name} has {len(state)} rows: need one per sheep ({rows})")
+    return state
+
+
+def step_fast_py(algorithm, sheep, shepherds, prev_sheep_move, params: Params):
+    """:func:`step_fast` called like :func:`shepherding.step`."""
+    check_trial(algorithm=algorithm)
+    sheep = _state(sheep, "sheep")
+    return step_fast(
+        ALGORITHM_CODES[algorithm],
+        sheep,
+        _state(shepherds, "shepherds"),
+        _state(prev_sheep_move, "prev_sheep_move", rows=len(sheep)),
+        pack_model(params),
+    )
+
+
+def simulate_fast(algorithm, sheep, shepherds, params: Params, record: bool = False):
+    """One trial from sheep [N, 2] and shepherds [M, 2] at t = 0 -> SimulationResult."""
+    check_trial(algorithm=algorithm)
+    sheep, shepherds = _state(sheep, "sheep"), _state(shepherds, "shepherds")
+    N, M = len(sheep), len(shepherds)
+    rows = params.max_steps + 1 if record else 1
+    sheep_path, shepherd_path = np.empty((rows, N, 2)), np.empty((rows, M, 2))
+    success, steps, travelled, inside = run_trial(
+        ALGORITHM_CODES[algorithm],
+        sheep,
+        shepherds,
+        pack_model(params),
+        params.max_steps,
+        record,
+        sheep_path,
+        shepherd_path,
+    )
+    trajectory = None
+    if record:
+        trajectory = Trajectory(sheep_path[: steps + 1].copy(), shepherd_path[: steps + 1].copy())
+    return SimulationResult(bool(success), int(steps), travelled / M, int(inside), trajectory)
