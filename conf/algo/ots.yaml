@@ -1,0 +1,3 @@
+# Strombom's online target switching as the paper prints it (global knowledge).
+name: ots
+alpha: 0.0

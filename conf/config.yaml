@@ -1,0 +1,28 @@
+# One Hydra job = one algorithm x one M x one set of model values, over every chosen
+# placement and seeds seed_offset .. seed_offset + n_seeds - 1.
+defaults:
+  - algo: proposed
+  - pattern: all
+  - executor: local
+  - sheep: paper
+  - shepherd: paper
+  - world: paper
+  - _self_
+
+M: 5
+n_seeds: 100
+seed_offset: 0
+results_dir: results
+force: false
+
+hydra:
+  run:
+    dir: ${results_dir}/hydra/run/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: ${results_dir}/hydra/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false
+  job_logging:
+    root:
+      level: WARNING

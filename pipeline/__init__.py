@@ -1,0 +1,1 @@
+"""Orchestration: sweeps of trials (pipeline.run) and the report (pipeline.report)."""

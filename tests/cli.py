@@ -1,0 +1,49 @@
+"""Running the pipeline's CLI in a subprocess, and reading back what it stored."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline import store
+
+SMALL = ["n_seeds=2", "world.max_steps=150"]
+RESULT_COLUMNS = [
+    "algo",
+    "pattern",
+    "M",
+    "seed",
+    "trial_key",
+    "success",
+    "steps",
+    "path_length",
+    "sheep_in_goal",
+]
+
+
+def run_cli(results: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline.run", *args, f"results_dir={results}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def table(results: Path) -> pd.DataFrame:
+    df, damaged = store.read_trials(results)
+    assert damaged == []
+    return df.sort_values("trial_key").reset_index(drop=True)
+
+
+def ran_counts(stdout: str) -> list[int]:
+    """The 'N ran' figure of every job's final line."""
+    return [
+        int(line.split(" ran")[0].split()[-1]) for line in stdout.splitlines() if " ran, " in line
+    ]

@@ -1,0 +1,129 @@
+"""The sweep CLI end to end: storage schema, cache, resume, determinism, errors."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from pipeline import store
+from tests.cli import RESULT_COLUMNS, SMALL, ran_counts, run_cli, table
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    results = tmp_path_factory.mktemp("sweep")
+    run_cli(results, "-m", "algo=proposed,fat", "M=1,2", *SMALL)
+    return results
+
+
+def test_multirun_writes_one_file_per_trial_with_schema(sweep):
+    files = sorted(store.trials_root(sweep).rglob("*.parquet"))
+    assert len(files) == 2 * 2 * 3 * 2  # algos x M x placements x seeds
+    folders = {f.parent.relative_to(store.trials_root(sweep)).as_posix() for f in files}
+    assert "algo=fat/pattern=surrounding/M=2" in folders
+    assert pq.read_schema(files[0]).names == store.FILE_SCHEMA.names
+    df = table(sweep)
+    for column in RESULT_COLUMNS + [
+        "d4",
+        "alpha",
+        "goal_x",
+        "model_version",
+        "package_version",
+        "git_commit",
+        "created_at",
+        "wall_time_s",
+    ]:
+        assert column in df.columns
+    assert set(df["algo"]) == {"proposed", "fat"} and set(df["M"]) == {1, 2}
+    assert sorted(set(df["seed"])) == [0, 1]
+    assert (df.loc[df.algo == "fat", "alpha"] == 0).all()
+    assert df["trial_key"].is_unique
+    assert {f.stem for f in files} == set(df["trial_key"])
+
+
+def test_rerun_runs_nothing(sweep):
+    before = table(sweep)
+    proc = run_cli(sweep, "-m", "algo=proposed,fat", "M=1,2", *SMALL)
+    assert ran_counts(proc.stdout) == [0, 0, 0, 0]
+    pd.testing.assert_frame_equal(table(sweep), before)
+
+
+def test_worker_count_does_not_change_results(sweep, tmp_path):
+    run_cli(tmp_path, "-m", "algo=proposed,fat", "M=1,2", *SMALL, "executor.n_jobs=1")
+    one, two = table(tmp_path), table(sweep)
+    pd.testing.assert_frame_equal(one[RESULT_COLUMNS], two[RESULT_COLUMNS])
+
+
+def test_changed_parameter_gives_new_keys_and_force_recomputes(sweep, tmp_path):
+    base = set(table(sweep)["trial_key"])
+    run_cli(tmp_path, "algo=fat", "M=1", *SMALL, "shepherd.d4=3")
+    changed = table(tmp_path)
+    assert base.isdisjoint(changed["trial_key"]) and (changed["d4"] == 3).all()
+    proc = run_cli(tmp_path, "algo=fat", "M=1", *SMALL, "shepherd.d4=3", "force=true")
+    assert ran_counts(proc.stdout) == [6]
+    pd.testing.assert_frame_equal(table(tmp_path)[RESULT_COLUMNS], changed[RESULT_COLUMNS])
+
+
+def test_damaged_file_is_reported_and_recomputed(sweep):
+    victim = sorted(store.trials_root(sweep).rglob("*.parquet"))[3]
+    intact = victim.read_bytes()
+    victim.write_bytes(intact[: len(intact) // 2])
+    proc = run_cli(sweep, "-m", "algo=proposed,fat", "M=1,2", *SMALL)
+    assert str(victim) in proc.stderr
+    assert sum(ran_counts(proc.stdout)) == 1
+    assert store.load_partition(sweep, victim.parent)[1] == []
+
+
+HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
+
+
+def test_kill_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
+    killed, clean = tmp_path / "killed", tmp_path / "clean"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pipeline.run", *HEAVY, f"results_dir={killed}"],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 120
+    while len(list(store.trials_root(killed).rglob("*.parquet"))) < 3:
+        assert proc.poll() is None, "sweep finished before it could be interrupted"
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = len(list(store.trials_root(killed).rglob("*.parquet")))
+    assert 3 <= partial < 36
+    resumed = run_cli(killed, *HEAVY)
+    assert ran_counts(resumed.stdout) == [36 - partial]
+    run_cli(clean, *HEAVY)
+    pd.testing.assert_frame_equal(table(killed)[RESULT_COLUMNS], table(clean)[RESULT_COLUMNS])
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["algo=foo"], "algo='foo'"),
+        (["-m", "M=1,0"], "M=0"),
+        (["n_seeds=0"], "n_seeds=0"),
+        (["pattern=left"], "pattern='left'"),
+        (["shepherd.d5=1"], "shepherd.d5"),
+        (["sheep.r=-2"], "r=-2"),
+        (["world.max_steps=0"], "max_steps=0"),
+        (["+experiment=nope"], "experiment='nope'"),
+    ],
+)
+def test_bad_input_gives_one_line_error_before_any_trial(tmp_path, args, named):
+    proc = run_cli(tmp_path, *args, check=False)
+    assert proc.returncode != 0
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and named in lines[0], proc.stderr
+    assert not store.trials_root(tmp_path).exists()
