@@ -1,0 +1,279 @@
+"""The report's figures, drawn from the summary table (and Fig. 1's re-run trajectories).
+
+seaborn styling on the Agg backend, PNG with ``bbox_inches="tight"``. Every algorithm
+keeps one colour, marker and line style across figures; OTS-Strombom, our addition to
+the paper's baselines, is dashed and labelled "(ours)".
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle
+
+from shepherding import ALGORITHMS, PATTERNS
+
+LABELS = {
+    "proposed": "Proposed",
+    "fat": "FAT",
+    "fat_occ": "FAT-OCC",
+    "ots": "OTS (as printed)",
+    "ots_strombom": "OTS-Strömbom (ours)",
+}
+COLOURS = {
+    "proposed": "#1f77b4",
+    "fat": "#ff7f0e",
+    "fat_occ": "#2ca02c",
+    "ots": "#9467bd",
+    "ots_strombom": "#8c564b",
+}
+LINESTYLES = {a: (0, (5, 2.5)) if a == "ots_strombom" else "-" for a in ALGORITHMS}
+MARKERS = {"proposed": "o", "fat": "s", "fat_occ": "^", "ots": "D", "ots_strombom": "v"}
+PLACEMENTS = {"bottom_left": "bottom-left", "top_right": "top-right", "surrounding": "surrounding"}
+METRICS = (  # (column, band columns, panel title, axis label)
+    ("success_rate", "success", "success rate", "success rate (fraction of trials)"),
+    ("steps_mean", "steps", "completion time", "completion time (steps)"),
+    ("path_mean", "path", "path length per shepherd", "path length (distance units)"),
+)
+DPI = 120
+
+
+def _present(values, order) -> list[str]:
+    return [v for v in order if v in set(values)]
+
+
+def _line_style(algo: str) -> dict:
+    return {
+        "color": COLOURS[algo],
+        "linestyle": LINESTYLES[algo],
+        "marker": MARKERS[algo],
+        "markersize": 4,
+        "linewidth": 1.6,
+        "label": LABELS[algo],
+    }
+
+
+def _legend_handles(algos: list[str]) -> list[Line2D]:
+    return [Line2D([], [], **_line_style(a)) for a in algos]
+
+
+def _styled(style: str):
+    """Run a drawing function under a seaborn style, without changing global settings."""
+
+    def wrap(draw):
+        @functools.wraps(draw)
+        def styled(*args, **kwargs):
+            with sns.axes_style(style), sns.plotting_context("notebook"):
+                return draw(*args, **kwargs)
+
+        return styled
+
+    return wrap
+
+
+def _figure(nrows: int, ncols: int, figsize, **kwargs):
+    """A Figure on the Agg canvas (no pyplot, no global backend) and its axes [nrows, ncols]."""
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, squeeze=False, **kwargs)
+
+
+def _save(fig, path: Path) -> None:
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+
+
+@_styled("whitegrid")
+def fig2_performance(summary: pd.DataFrame, path: Path, note: str) -> None:
+    """The paper's Fig. 2: rows = placements; success rate (Wilson band), completion time
+    and path length (bootstrap bands, successful trials only) against M per algorithm."""
+    patterns = _present(summary["pattern"], PATTERNS)
+    algos = _present(summary["algo"], ALGORITHMS)
+    Ms = sorted(summary["M"].unique())
+    fig, axes = _figure(len(patterns), 3, (14, 3.4 * len(patterns) + 1), sharex=True)
+    for i, pattern in enumerate(patterns):
+        rows = summary[summary["pattern"] == pattern]
+        for j, (column, band, title, ylabel) in enumerate(METRICS):
+            ax = axes[i, j]
+            for algo in algos:
+                line = rows[rows["algo"] == algo].sort_values("M")
+                ax.plot(line["M"], line[column], **_line_style(algo))
+                ax.fill_between(
+                    line["M"],
+                    line[f"{band}_lo"],
+                    line[f"{band}_hi"],
+                    color=COLOURS[algo],
+                    alpha=0.15,
+                    linewidth=0,
+                )
+            ax.set_title(f"{PLACEMENTS[pattern]}: {title}", fontsize=11)
+            ax.set_ylabel(ylabel, fontsize=9)
+            ax.set_xlabel("number of shepherds M" if i == len(patterns) - 1 else "")
+            ax.set_xticks(Ms)
+            if column == "success_rate":
+                ax.set_ylim(-0.03, 1.03)
+    fig.legend(handles=_legend_handles(algos), loc="outside lower center", ncol=len(algos))
+    fig.suptitle(
+        "Performance against the number of shepherds (paper's Fig. 2). Bands: 95% "
+        "Wilson interval (success rate), 95% percentile bootstrap of the mean over "
+        f"successful trials (time, path).\n{note}",
+        fontsize=11,
+    )
+    _save(fig, path)
+
+
+@_styled("white")
+def fig1_trajectories(
+    replays: dict, patterns: list[str], algos: list[str], goal, goal_radius, M: int, path: Path
+) -> None:
+    """The paper's Fig. 1: rows = placements, columns = algorithms, each panel the quickest
+    successful trial (``replays[(pattern, algo)]``, a Replay or None)."""
+    size = (3.2 * len(algos), 3.2 * len(patterns))
+    fig, axes = _figure(len(patterns), len(algos), size, sharex=True, sharey=True)
+    points = [np.asarray(goal, dtype=float)[None] + goal_radius * np.array([[-1, -1], [1, 1]])]
+    for i, pattern in enumerate(patterns):
+        for j, algo in enumerate(algos):
+            ax, rep = axes[i, j], replays.get((pattern, algo))
+            ax.add_patch(Circle(goal, goal_radius, fill=False, color="k", linewidth=1.2))
+            if rep is None:
+                ax.text(
+                    0.5,
+                    0.5,
+                    "no success",
+                    transform=ax.transAxes,
+                    ha="center",
+                    va="center",
+                    fontsize=12,
+                    color="0.3",
+                )
+            else:
+                _draw_trial(ax, rep)
+                points += [
+                    rep.trajectory.sheep.reshape(-1, 2),
+                    rep.trajectory.shepherds.reshape(-1, 2),
+                ]
+            if i == 0:
+                ax.set_title(LABELS[algo], color=COLOURS[algo], fontsize=12, fontweight="bold")
+            if j == 0:
+                ax.set_ylabel(f"{PLACEMENTS[pattern]}\ny", fontsize=11)
+            if i == len(patterns) - 1:
+                ax.set_xlabel("x")
+    allpts = np.concatenate(points)
+    low, high = allpts.min(axis=0), allpts.max(axis=0)
+    pad = 0.04 * (high - low).max()
+    axes[0, 0].set_xlim(low[0] - pad, high[0] + pad)
+    axes[0, 0].set_ylim(low[1] - pad, high[1] + pad)
+    for ax in axes.flat:
+        ax.set_aspect("equal", adjustable="box")
+    legend = [
+        Line2D([], [], color="red", label="shepherd path"),
+        Line2D([], [], color="0.55", linewidth=0.8, label="sheep path"),
+        Line2D(
+            [],
+            [],
+            color="red",
+            marker="o",
+            markerfacecolor="none",
+            linestyle="",
+            label="shepherd start",
+        ),
+        Line2D(
+            [],
+            [],
+            color="0.45",
+            marker="o",
+            markerfacecolor="none",
+            markersize=4,
+            linestyle="",
+            label="sheep start",
+        ),
+        Line2D(
+            [],
+            [],
+            color="k",
+            marker="o",
+            markerfacecolor="none",
+            markersize=12,
+            linestyle="",
+            label="goal region",
+        ),
+    ]
+    fig.legend(handles=legend, loc="outside lower center", ncol=5)
+    fig.suptitle(
+        f"Quickest successful trial per placement and algorithm (paper's Fig. 1), M = {M}\n"
+        "bottom-right: completion time (steps)"
+    )
+    _save(fig, path)
+
+
+def _draw_trial(ax, rep) -> None:
+    sheep, shepherds = rep.trajectory.sheep, rep.trajectory.shepherds
+    ax.add_collection(
+        LineCollection(list(sheep.transpose(1, 0, 2)), colors="0.55", linewidths=0.4, alpha=0.5)
+    )
+    ax.add_collection(
+        LineCollection(list(shepherds.transpose(1, 0, 2)), colors="red", linewidths=1.1)
+    )
+    ax.scatter(*sheep[0].T, s=7, facecolors="none", edgecolors="0.45", linewidths=0.5)
+    ax.scatter(*sheep[-1].T, s=4, color="0.3")
+    ax.scatter(*shepherds[0].T, s=36, facecolors="none", edgecolors="red", linewidths=1.2)
+    ax.scatter(*shepherds[-1].T, s=16, color="red")
+    text = str(rep.steps) if rep.success else f"unsolved at {rep.steps}"
+    if not rep.matches:
+        text += f"\n(stored {rep.stored_steps})"
+    colour = "k" if rep.matches else "darkorange"
+    ax.text(
+        0.96,
+        0.04,
+        text,
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=12,
+        color=colour,
+        fontweight="bold",
+    )
+
+
+@_styled("white")
+def ablation(summary: pd.DataFrame, path: Path, M: int, note: str) -> None:
+    """Heatmaps over alpha x d4 of the proposed rule's success rate and mean completion
+    time, one row per placement (``summary`` holds only the cells to draw)."""
+    patterns = _present(summary["pattern"], PATTERNS)
+    fig, axes = _figure(len(patterns), 2, (11, 3.8 * len(patterns) + 0.6))
+    steps = summary["steps_mean"]
+    panels = (
+        ("success_rate", ".2f", "viridis", "success rate", 0.0, 1.0),
+        ("steps_mean", ".0f", "magma_r", "mean completion time (steps)", steps.min(), steps.max()),
+    )
+    for i, pattern in enumerate(patterns):
+        rows = summary[summary["pattern"] == pattern]
+        for j, (column, fmt, cmap, label, vmin, vmax) in enumerate(panels):
+            ax = axes[i, j]
+            grid = rows.pivot(index="d4", columns="alpha", values=column)
+            sns.heatmap(
+                grid,
+                annot=True,
+                fmt=fmt,
+                cmap=cmap,
+                vmin=vmin,
+                vmax=vmax,
+                ax=ax,
+                cbar_kws={"label": label},
+                linewidths=0.5,
+                linecolor="white",
+            )
+            ax.invert_yaxis()
+            ax.set_xlabel("alpha (closeness weight in Eq. 2)")
+            ax.set_ylabel("d4 (shepherd repulsion gain)")
+            blank = " (blank: no success)" if column == "steps_mean" else ""
+            ax.set_title(f"{PLACEMENTS[pattern]}: {label}{blank}", fontsize=11)
+    fig.suptitle(f"Ablation of the proposed rule, M = {M}\n{note}", fontsize=11)
+    _save(fig, path)

@@ -1,0 +1,103 @@
+"""Which stored cells and trials the figures show, when the store holds more than one setting.
+
+Figures show the latest model version and one *figure setting*: for each parameter that
+varies, the paper's value (``Params()``) if it was stored, else the most common stored
+value (the smallest on ties). ``alpha`` is chosen per algorithm, since only ``proposed``
+reads it: 1.0 (the paper's) for proposed, 0.0 (their configs') for the others, or again
+the most common. The tables keep every cell; only the figures pick.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from pipeline.report_tables import PARAM_COLUMNS, PROPOSED, varying_params
+from shepherding import Params
+
+PAPER = Params().as_dict() | {"goal_x": Params().goal[0], "goal_y": Params().goal[1]}
+BASELINE_ALPHA = 0.0
+ABLATION_AXES = ("alpha", "d4")
+
+
+def figure_setting(trials: pd.DataFrame) -> dict:
+    """Among the latest model version's trials: {column: value} for the varying
+    parameters other than alpha, plus {("alpha", algo): value} per algorithm when alpha
+    varies."""
+    trials = trials[trials["model_version"] == trials["model_version"].max()]
+    setting = {}
+    for column in varying_params(trials):
+        if column != "alpha":
+            setting[column] = _preferred(trials[column], PAPER[column])
+        else:
+            for algo, rows in trials.groupby("algo"):
+                prefer = PAPER["alpha"] if algo == PROPOSED else BASELINE_ALPHA
+                setting[("alpha", algo)] = _preferred(rows["alpha"], prefer)
+    return setting
+
+
+def at_setting(table: pd.DataFrame, setting: dict, free: tuple[str, ...] = ()) -> pd.DataFrame:
+    """Rows of ``table`` (trials or summary) of the latest model version at ``setting``,
+    leaving the columns in ``free`` unconstrained."""
+    keep = table["model_version"] == table["model_version"].max()
+    for column, value in setting.items():
+        if column in free or (isinstance(column, tuple) and column[0] in free):
+            continue
+        if isinstance(column, tuple):
+            keep &= (table["algo"] != column[1]) | (table["alpha"] == value)
+        elif column in table:
+            keep &= table[column] == value
+    return table[keep]
+
+
+def choose_fig1_m(trials: pd.DataFrame, requested: int | None) -> int:
+    """The M of Fig. 1: as requested, else the largest stored M <= 5 (the sweep's default
+    M), else the smallest stored M."""
+    present = sorted(trials["M"].unique())
+    if requested is not None:
+        return requested
+    small = [m for m in present if m <= 5]
+    return int(small[-1] if small else present[0])
+
+
+def quickest(trials: pd.DataFrame) -> pd.DataFrame:
+    """Per pattern x algo, the successful trial with the fewest steps (lowest seed on ties)."""
+    won = trials[trials["success"]].sort_values(["steps", "seed"], kind="stable")
+    return won.groupby(["pattern", "algo"], sort=False).head(1)
+
+
+def ablation_candidates(proposed: pd.DataFrame) -> list[int]:
+    """The Ms whose proposed trials vary both alpha and d4, best first: the most
+    (alpha, d4) pairs, then the most trials, then the smaller M."""
+    ranked = []
+    for M, rows in proposed.groupby("M"):
+        if min(rows[a].nunique() for a in ABLATION_AXES) >= 2:
+            ranked.append((-len(rows.groupby(list(ABLATION_AXES))), -len(rows), int(M)))
+    return [M for *_, M in sorted(ranked)]
+
+
+def choose_ablation_m(proposed: pd.DataFrame, requested: int | None) -> int | None:
+    """The M of the ablation heatmaps: as requested if its trials vary both alpha and d4,
+    else the best of :func:`ablation_candidates`; None when there is none."""
+    Ms = ablation_candidates(proposed)
+    if requested is not None:
+        return requested if requested in Ms else None
+    return Ms[0] if Ms else None
+
+
+def departures(shown: pd.DataFrame, skip: tuple[str, ...] = ()) -> str:
+    """The parameters of ``shown`` trials that differ from the paper's, in words (alpha
+    judged on the proposed trials only, since the baselines ignore it)."""
+    parts = []
+    for column in PARAM_COLUMNS:
+        rows = shown[shown["algo"] == PROPOSED] if column == "alpha" else shown
+        values = sorted(rows[column].unique()) if column not in skip else []
+        if any(v != PAPER[column] for v in values):
+            parts.append(f"{column}={'/'.join(f'{v:g}' for v in values)}")
+    return "differs from the paper's in " + ", ".join(parts) if parts else "the paper's values"
+
+
+def _preferred(values: pd.Series, prefer):
+    if (values == prefer).any():
+        return prefer
+    counts = values.value_counts()
+    return min(counts.index[counts == counts.max()])

@@ -1,0 +1,131 @@
+"""The report's numbers: one summary row per cell, and the paired baseline-vs-proposed table.
+
+A cell is algo x pattern x M x model_version x every parameter column that varies among
+the trials given (trials of different model versions are never pooled). Completion steps
+and path length are summarised over successful trials only (Section 4.3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline.stats import bootstrap_mean_ci, rng_for, wilson_interval
+from pipeline.trials import param_columns
+from shepherding import ALGORITHMS, PATTERNS, Params
+
+PARAM_COLUMNS = tuple(param_columns(Params()))
+CELL_KEYS = ("algo", "pattern", "M", "model_version")
+SUMMARY_COLUMNS = (
+    "n_trials",
+    "n_success",
+    "success_rate",
+    "success_lo",
+    "success_hi",
+    "steps_mean",
+    "steps_lo",
+    "steps_hi",
+    "steps_median",
+    "path_mean",
+    "path_lo",
+    "path_hi",
+)
+PROPOSED = "proposed"
+DIFF_STEPS, DIFF_PATH = "steps_base_minus_prop", "path_base_minus_prop"
+PAIRED_COLUMNS = (
+    "n_paired",
+    "n_both",
+    "only_proposed",
+    "only_baseline",
+    "neither",
+    DIFF_STEPS,
+    f"{DIFF_STEPS}_lo",
+    f"{DIFF_STEPS}_hi",
+    DIFF_PATH,
+    f"{DIFF_PATH}_lo",
+    f"{DIFF_PATH}_hi",
+)
+
+
+def varying_params(trials: pd.DataFrame) -> list[str]:
+    """Parameter columns taking more than one value among ``trials``."""
+    return [c for c in PARAM_COLUMNS if trials[c].nunique() > 1]
+
+
+def cell_columns(trials: pd.DataFrame) -> list[str]:
+    return [*CELL_KEYS, *varying_params(trials)]
+
+
+def summarise(trials: pd.DataFrame) -> pd.DataFrame:
+    """One row per cell: counts, success rate with its Wilson interval, and mean (with
+    bootstrap interval) and median completion steps and mean path length over successes."""
+    keys = cell_columns(trials)
+    rows = []
+    for values, cell in trials.groupby(keys, sort=False):
+        n, k = len(cell), int(cell["success"].sum())
+        won = cell.loc[cell["success"], ["steps", "path_length"]].to_numpy(dtype=float)
+        label = _label("summary", keys, values)
+        rows.append([*values, n, k, k / n, *wilson_interval(k, n), *_over_successes(won, label)])
+    return ordered(pd.DataFrame(rows, columns=[*keys, *SUMMARY_COLUMNS]), keys)
+
+
+def _over_successes(won: np.ndarray, label: str) -> tuple:
+    """(steps mean, lo, hi, median, path mean, lo, hi) of the successful trials [k, 2]."""
+    lo, hi = bootstrap_mean_ci(won, rng_for(label))
+    mean = won.mean(axis=0) if len(won) else np.full(2, np.nan)
+    median = float(np.median(won[:, 0])) if len(won) else np.nan
+    return mean[0], lo[0], hi[0], median, mean[1], lo[1], hi[1]
+
+
+def paired(trials: pd.DataFrame) -> pd.DataFrame:
+    """For each baseline vs ``proposed``, per pattern x M x model_version x other varying
+    parameters: seeds stored for both, how many each solved, and the mean paired
+    difference (baseline minus proposed) over seeds both solved, with bootstrap intervals.
+
+    ``alpha`` is not matched on: only the proposed rule reads it (FAT and the others
+    ignore it). If it varies among the proposed trials it becomes ``alpha_proposed``."""
+    varying = varying_params(trials)
+    other = [c for c in varying if c != "alpha"]
+    match = ["pattern", "M", "model_version", *other, "seed"]
+    measures = ["alpha", "success", "steps", "path_length"]
+    prop = trials[trials["algo"] == PROPOSED][match + measures]
+    base = trials[trials["algo"] != PROPOSED][["algo", *match, *measures]]
+    keys = ["baseline", "pattern", "M", "model_version", *other]
+    if prop["alpha"].nunique() > 1:
+        keys.append("alpha_proposed")
+    if len(base) and base.groupby("algo")["alpha"].nunique().max() > 1:
+        keys.append("alpha_baseline")
+    both = base.rename(columns={"algo": "baseline"}).merge(
+        prop, on=match, suffixes=("_baseline", "_proposed")
+    )
+    rows = []
+    for values, cell in both.groupby(keys, sort=False):
+        sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
+        ok = sb & sp
+        diff = np.column_stack([_diff(cell, "steps"), _diff(cell, "path_length")])[ok]
+        lo, hi = bootstrap_mean_ci(diff, rng_for(_label("paired", keys, values)))
+        mean = diff.mean(axis=0) if ok.any() else np.full(2, np.nan)
+        counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
+        rows.append([*values, *map(int, counts), mean[0], lo[0], hi[0], mean[1], lo[1], hi[1]])
+    return ordered(pd.DataFrame(rows, columns=[*keys, *PAIRED_COLUMNS]), keys)
+
+
+def _diff(cell: pd.DataFrame, measure: str) -> np.ndarray:
+    """Baseline minus proposed, seed by seed."""
+    return cell[f"{measure}_baseline"].to_numpy(float) - cell[f"{measure}_proposed"].to_numpy(float)
+
+
+def ordered(table: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    """Rows in the paper's order: algorithms and placements as listed, numbers ascending."""
+    algos = {a: i for i, a in enumerate(ALGORITHMS)}
+    rank = {"algo": algos, "baseline": algos, "pattern": {p: i for i, p in enumerate(PATTERNS)}}
+
+    def sort_key(column: pd.Series) -> pd.Series:
+        return column.map(rank[column.name]) if column.name in rank else column
+
+    return table.sort_values(keys, key=sort_key, kind="stable").reset_index(drop=True)
+
+
+def _label(kind: str, keys: list[str], values: tuple) -> str:
+    """A cell's stable name, e.g. ``summary|algo=fat|pattern=top_right|M=3|...``."""
+    return "|".join([kind, *(f"{k}={v!s}" for k, v in zip(keys, values, strict=True))])
