@@ -1,0 +1,141 @@
+"""The dask executor against real scheduler and worker processes on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from pipeline import store
+from tests.cli import RESULT_COLUMNS, SMALL, ran_counts, run_cli, table
+
+pytest.importorskip("distributed")
+
+SWEEP = ["-m", "algo=proposed,fat", "M=1,3", *SMALL]
+
+
+def spawn(*args: str, cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        args, cwd=cwd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A `dask scheduler` and two `dask worker` processes; every one stopped afterwards."""
+    info = tmp_path / "scheduler.json"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = [
+        spawn(
+            *dask,
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(info),
+            cwd=tmp_path,
+        )
+    ]
+    try:
+        deadline = time.monotonic() + 60
+        while not info.exists():
+            assert time.monotonic() < deadline, "scheduler did not start"
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        worker = [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_worker",
+            address,
+            "--nthreads",
+            "1",
+            "--no-dashboard",
+            "--host",
+            "127.0.0.1",
+            "--local-directory",
+            str(tmp_path / "scratch"),
+        ]
+        procs += [spawn(*worker, cwd=tmp_path) for _ in range(2)]
+        yield address, procs
+    finally:
+        for proc in reversed(procs):
+            stop(proc)
+
+
+@pytest.fixture(scope="module")
+def local_table(tmp_path_factory) -> pd.DataFrame:
+    results = tmp_path_factory.mktemp("local")
+    run_cli(results, *SWEEP)
+    return table(results)[RESULT_COLUMNS]
+
+
+def test_external_scheduler_matches_local_executor(cluster, tmp_path, local_table):
+    address, _ = cluster
+    run_cli(tmp_path, *SWEEP, "executor=dask", f"executor.address={address}")
+    pd.testing.assert_frame_equal(table(tmp_path)[RESULT_COLUMNS], local_table)
+
+
+def test_local_cluster_matches_local_executor(tmp_path, local_table):
+    proc = run_cli(tmp_path, *SWEEP, "executor=dask")
+    assert ran_counts(proc.stdout) == [6, 6, 6, 6]
+    pd.testing.assert_frame_equal(table(tmp_path)[RESULT_COLUMNS], local_table)
+
+
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
+    start = time.monotonic()
+    proc = run_cli(
+        tmp_path,
+        "n_seeds=1",
+        "executor=dask",
+        "executor.address=tcp://127.0.0.1:9",
+        "executor.timeout=2",
+        check=False,
+    )
+    assert proc.returncode != 0
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "tcp://127.0.0.1:9" in lines[0], proc.stderr
+    assert time.monotonic() - start < 30
+    assert not list(store.trials_root(tmp_path).rglob("*.parquet"))
+
+
+HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
+
+
+def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
+    address, procs = cluster
+    args = [*HEAVY, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "pipeline.run", *args, f"results_dir={tmp_path}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while len(list(store.trials_root(tmp_path).rglob("*.parquet"))) < 2:
+        assert sweep.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    os.killpg(procs[1].pid, signal.SIGKILL)
+    sweep.communicate(timeout=300)
+    finished = len(list(store.trials_root(tmp_path).rglob("*.parquet")))
+    resumed = run_cli(tmp_path, *args)
+    assert ran_counts(resumed.stdout) == [36 - finished]
+    assert len(table(tmp_path)) == 36
