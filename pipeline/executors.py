@@ -13,9 +13,15 @@ from pipeline.trials import TrialSpec, run_batch
 
 
 def batches(specs: list[TrialSpec], batch_size: int, workers: int) -> list[list[TrialSpec]]:
-    """Consecutive chunks of at most ``batch_size``, small enough to keep every worker busy."""
-    size = max(1, min(batch_size, len(specs) // (4 * workers)))
-    return [specs[i : i + size] for i in range(0, len(specs), size)]
+    """Consecutive chunks, each at most ``batch_size`` and at most the remainder's share
+    of 2 x workers: large while much is left, down to single trials at the end, so few
+    tasks are sent and no worker waits long on another's last batch (guided scheduling)."""
+    chunks, start = [], 0
+    while start < len(specs):
+        size = max(1, min(batch_size, (len(specs) - start) // (2 * workers)))
+        chunks.append(specs[start : start + size])
+        start += size
+    return chunks
 
 
 def run_local(specs: list[TrialSpec], n_jobs: int, batch_size: int) -> Iterator[list[dict]]:
@@ -44,9 +50,9 @@ def run_dask(
 def _as_completed(futures) -> Iterator[list[dict]]:
     from distributed import as_completed
 
-    for future in as_completed(futures):
-        yield future.result()
+    for future, rows in as_completed(futures, with_results=True):
         future.release()
+        yield rows
 
 
 @functools.cache
@@ -54,10 +60,14 @@ def dask_client(address: str | None, n_workers: int, timeout: float):
     """One client per address for the whole process (a multirun's jobs share it)."""
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
 
     logging.getLogger("distributed").setLevel(logging.WARNING)
     if address is None:
+        # The workers' statistical profiler samples every 10 ms: on 2 cores it costs more
+        # than it tells. (On a cluster: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False.)
+        dask.config.set({"distributed.worker.profile.enabled": False})
         cluster = LocalCluster(
             n_workers=n_workers,
             threads_per_worker=1,
