@@ -1,6 +1,6 @@
 # @package _global_
-# The README's first command: every algorithm, three placements, a few M, 10 seeds.
-n_seeds: 10
+# The README's first command: every algorithm, three placements, a few M, 20 seeds (1,200 trials).
+n_seeds: 20
 hydra:
   sweeper:
     params:
