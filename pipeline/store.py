@@ -47,7 +47,7 @@ FILE_SCHEMA = pa.schema(
         ("wall_time_s", pa.float64()),
     ]
 )
-TEMP_PREFIX = ".tmp-"
+TEMP_PREFIX = ".tmp-"  # + pid + final name + ".part": never matches *.parquet
 
 
 def trials_root(results_dir) -> Path:
@@ -64,7 +64,7 @@ def write_trial(results_dir, row: dict) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     table = pa.Table.from_pylist([{k: row[k] for k in FILE_SCHEMA.names}], schema=FILE_SCHEMA)
     final = folder / f"{row['trial_key']}.parquet"
-    temp = folder / f"{TEMP_PREFIX}{os.getpid()}-{final.name}"
+    temp = folder / f"{TEMP_PREFIX}{os.getpid()}-{final.name}.part"
     pq.write_table(table, temp, write_page_checksum=True)
     os.replace(temp, final)
     return final
@@ -96,7 +96,7 @@ def write_cache(results_dir, folder: Path, rows: pd.DataFrame) -> None:
     """Store ``folder``'s verified rows, with each file's size and mtime, atomically."""
     target = cache_path(results_dir, folder)
     target.parent.mkdir(parents=True, exist_ok=True)
-    temp = target.with_name(f"{TEMP_PREFIX}{os.getpid()}-{target.name}")
+    temp = target.with_name(f"{TEMP_PREFIX}{os.getpid()}-{target.name}.part")
     pq.write_table(
         pa.Table.from_pandas(rows, schema=_CACHE_SCHEMA, preserve_index=False),
         temp,
