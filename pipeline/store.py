@@ -6,6 +6,12 @@ partition keys live in the folder names only, so ``pandas.read_parquet`` and
 anywhere in a file is detected when it is read. ``<results_dir>/cache/`` keeps, per
 folder, the rows already verified, so they are not read again (it is only a cache:
 deleting it loses nothing).
+
+Schema evolution: files and caches written before the robustness fields existed lack
+their columns; they are read with those columns at the plain model's values
+(:data:`shepherding.params.EXTENSION_DEFAULTS`), which is what those trials ran, and
+keep their trial keys (a key leaves such fields out at their defaults), so nothing
+stored is recomputed.
 """
 
 from __future__ import annotations
@@ -22,11 +28,12 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from shepherding import Params
+from shepherding.params import EXTENSION_DEFAULTS
 
 PARTITIONING = ds.partitioning(
     pa.schema([("algo", pa.string()), ("pattern", pa.string()), ("M", pa.int64())]), flavor="hive"
 )
-_PARAM_TYPES = {"int": pa.int64(), "float": pa.float64()}
+_PARAM_TYPES = {"int": pa.int64(), "float": pa.float64(), "str": pa.string()}
 FILE_SCHEMA = pa.schema(
     [
         ("seed", pa.int64()),
@@ -131,7 +138,7 @@ def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]
     for name in sorted(set(listing) - known):
         path = folder / name
         try:
-            table = pq.ParquetFile(path, page_checksum_verification=True).read()
+            table = upgrade(pq.ParquetFile(path, page_checksum_verification=True).read())
             if table.schema != FILE_SCHEMA:
                 raise ValueError("not this store's schema")
             if table.num_rows != 1 or table["trial_key"][0].as_py() != path.stem:
@@ -149,12 +156,28 @@ def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]
     return rows.drop(columns=list(_FILE_STAT)), damaged
 
 
+def upgrade(table: pa.Table, schema: pa.Schema = None) -> pa.Table:
+    """``table`` with any missing robustness column added at its default, columns in
+    ``schema``'s order (default FILE_SCHEMA) when it then has exactly its columns; any
+    other difference is left for the caller's schema check to refuse."""
+    schema = FILE_SCHEMA if schema is None else schema
+    for name, default in EXTENSION_DEFAULTS.items():
+        if name not in table.column_names:
+            field = schema.field(name)
+            table = table.append_column(field, pa.array([default] * table.num_rows, field.type))
+    if sorted(table.column_names) == sorted(schema.names):
+        table = table.select(schema.names)
+    return table
+
+
 def _read_cache(results_dir, folder: Path) -> pd.DataFrame:
     try:
-        return pq.read_table(
-            cache_path(results_dir, folder), schema=_CACHE_SCHEMA, page_checksum_verification=True
-        ).to_pandas()
-    except (OSError, pa.ArrowException):
+        table = pq.read_table(cache_path(results_dir, folder), page_checksum_verification=True)
+        table = upgrade(table, _CACHE_SCHEMA)
+        if table.schema != _CACHE_SCHEMA:
+            raise ValueError("not this store's cache")
+        return table.to_pandas()
+    except (OSError, ValueError, pa.ArrowException):
         return _CACHE_SCHEMA.empty_table().to_pandas()
 
 

@@ -28,13 +28,17 @@ class TrialSpec:
 
     @property
     def key(self) -> str:
-        """Stable hash of algorithm, placement, M, seed, every parameter and model_version."""
+        """Stable hash of algorithm, placement, M, seed, every parameter and model_version.
+
+        The robustness fields enter only when they differ from their defaults
+        (:meth:`shepherding.Params.identity`), so a plain trial keeps the key it had
+        before they existed and stored trials are found again."""
         identity = {
             "algo": self.algo,
             "pattern": self.pattern,
             "M": self.M,
             "seed": self.seed,
-            "params": self.params.as_dict(),
+            "params": self.params.identity(),
             "model_version": MODEL_VERSION,
         }
         text = json.dumps(identity, sort_keys=True, separators=(",", ":"))

@@ -11,8 +11,9 @@ ALGORITHMS = ("proposed", "fat", "fat_occ", "ots", "ots_strombom")
 PATTERNS = ("bottom_left", "top_right", "surrounding")
 
 
-def check_trial(*, algorithm=None, pattern=None, M=None, seed=None) -> None:
-    """Raise a one-line ValueError for an unknown name, M < 1 or a negative seed."""
+def check_trial(*, algorithm=None, pattern=None, M=None, seed=None, params=None) -> None:
+    """Raise a one-line ValueError for an unknown name, M < 1, a negative seed, or (given
+    M and params) more failing shepherds than there are."""
     if algorithm is not None and algorithm not in ALGORITHMS:
         raise ValueError(
             f"algorithm={algorithm!r} is not known: use one of {', '.join(ALGORITHMS)}"
@@ -23,6 +24,16 @@ def check_trial(*, algorithm=None, pattern=None, M=None, seed=None) -> None:
         raise ValueError(f"M={M!r} is not allowed: need a whole number of shepherds >= 1")
     if seed is not None and not (_whole(seed) and seed >= 0):
         raise ValueError(f"seed={seed!r} is not allowed: need a whole number >= 0")
+    if M is not None and params is not None:
+        check_fault_count(params.fault_count, M)
+
+
+def check_fault_count(fault_count: int, M: int) -> None:
+    """At most the M shepherds there are can fail (k = M: every one)."""
+    if fault_count > M:
+        raise ValueError(
+            f"fault_count={fault_count} is not allowed with M={M}: at most M shepherds can fail"
+        )
 
 
 def _whole(value) -> bool:

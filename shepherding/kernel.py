@@ -6,9 +6,13 @@ as in the reference), so one step equals :func:`shepherding.step` bit for bit, F
 bearing test aside (see :func:`occlusion_visible`). Compiled with ``cache=True``,
 without fastmath or threads, so a trial is bit-for-bit repeatable.
 
-Layout: :func:`sheep_moves`, :func:`shepherd_targets`, :func:`shepherd_moves` (with
-FAT-OCC's :func:`occlusion_visible`), :func:`advance` (one synchronous step in place)
-and :func:`run_trial` (the loop); :func:`simulate_fast` is what ``simulate`` calls.
+Layout: :func:`sheep_moves`, :func:`shepherd_moves` (per shepherd: :func:`observe` its
+noisy view, :func:`_prepare` and :func:`_target`, FAT-OCC's :func:`occlusion_visible`),
+:func:`advance` (one synchronous step in place) and :func:`run_trial` (the loop over a
+range of steps); :func:`simulate_fast` is what ``simulate`` calls. The robustness
+studies travel as masks (present [M]: in the world; moving [M]: not failed) and as
+blocks of observation noise drawn in NumPy (:mod:`shepherding.sensing`), so both back
+ends add the very same numbers; without noise the kernel is handed no block at all.
 Parameters travel as one float64 array indexed by the constants below. Equation numbers
 are the paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
 """
@@ -167,10 +171,11 @@ def sheep_work(N):
 
 
 @njit(cache=True, error_model="numpy")
-def sheep_moves(sheep, shepherds, prev_move, model, move, work):
+def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     """u_i(t) = c1 u_i1 + c2 u_i2 + c3 u_i3 + c4 u_i4 (Section 2, Eq. 1) into move [N, 2].
 
-    sheep [N, 2], shepherds [M, 2], prev_move [N, 2] = u(t-1). Each pair of sheep is
+    sheep [N, 2], shepherds [M, 2] of which the sheep see only those ``present`` [M],
+    prev_move [N, 2] = u(t-1). Each pair of sheep is
     visited once (i < j); its terms reach sheep i and j in increasing partner index,
     the reference's order, and psi(-x) = -psi(x) exactly. work: from sheep_work(N).
     """
@@ -216,6 +221,8 @@ def sheep_moves(sheep, shepherds, prev_move, model, move, work):
             count[j] += 1
     for i in range(N):
         for ell in range(M):
+            if not present[ell]:
+                continue
             dx, dy = shepherds[ell, 0] - sheep[i, 0], shepherds[ell, 1] - sheep[i, 1]
             d2 = dx * dx + dy * dy
             if d2 >= reach2:
@@ -241,9 +248,10 @@ def sheep_moves(sheep, shepherds, prev_move, model, move, work):
 
 
 @njit(cache=True)
-def shepherd_work(N):
-    """Scratch for the shepherd functions, [N] each: (to_goal, seen, distance, and for
-    FAT-OCC order, sort buffer, unit offsets x and y, kept list, kept flags)."""
+def shepherd_work(N, M):
+    """Scratch for the shepherd functions: [N] each (to_goal, seen, distance, and for
+    FAT-OCC order, sort buffer, unit offsets x and y, kept list, kept flags), then a
+    shepherd's view of the sheep [N, 2] and of the shepherds [M, 2], and OTS's point [2]."""
     return (
         np.empty(N),
         np.empty(N, np.int64),
@@ -254,6 +262,9 @@ def shepherd_work(N):
         np.empty(N),
         np.empty(N, np.int64),
         np.empty(N, np.bool_),
+        np.empty((N, 2)),
+        np.empty((M, 2)),
+        np.empty(2),
     )
 
 
@@ -286,38 +297,44 @@ def _ots_point(sheep, model, behind_farthest):
 
 
 @njit(cache=True, error_model="numpy")
-def shepherd_targets(algorithm, sheep, shepherds, model, targets, has_target, work):
-    """xi_k for every shepherd into targets [M, 2] and has_target [M].
+def _prepare(algorithm, sheep, model, work):
+    """What every shepherd sharing one view of the sheep needs for its target: OTS's
+    point into work's ots_point, else |p_j - x_g| into work's to_goal [N]."""
+    if algorithm == OTS or algorithm == OTS_STROMBOM:
+        point = work[11]
+        point[0], point[1] = _ots_point(sheep, model, algorithm == OTS_STROMBOM)
+        return
+    to_goal = work[0]
+    gx, gy = model[GOAL_X], model[GOAL_Y]
+    for j in range(sheep.shape[0]):
+        dx, dy = sheep[j, 0] - gx, sheep[j, 1] - gy
+        to_goal[j] = math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, error_model="numpy")
+def _target(algorithm, sheep, qx, qy, model, work):
+    """xi_k of the shepherd at (qx, qy): (x, y, has_target), after :func:`_prepare`.
 
     proposed / fat / fat_occ: argmax over N'_k(t) of |p_j - x_g| - alpha |p_j - q_k|,
     Eq. (3), with alpha = 0 for FAT; lowest index on ties; no target if N'_k is empty.
-    ots / ots_strombom: the one collecting or driving point for every shepherd.
+    ots / ots_strombom: the one collecting or driving point.
     """
-    N, M = sheep.shape[0], shepherds.shape[0]
     if algorithm == OTS or algorithm == OTS_STROMBOM:
-        x, y = _ots_point(sheep, model, algorithm == OTS_STROMBOM)
-        for k in range(M):
-            targets[k, 0], targets[k, 1] = x, y
-            has_target[k] = True
-        return
-    to_goal = work[0]  # the first item of shepherd_work
+        point = work[11]
+        return point[0], point[1], True
+    to_goal = work[0]
     alpha = model[ALPHA] if algorithm == PROPOSED else 0.0
-    gx, gy, r_shepherd = model[GOAL_X], model[GOAL_Y], model[R_SHEPHERD]
-    for j in range(N):
-        dx, dy = sheep[j, 0] - gx, sheep[j, 1] - gy
-        to_goal[j] = math.sqrt(dx * dx + dy * dy)
-    for k in range(M):
-        best, best_score = -1, -math.inf
-        for j in range(N):
-            dx, dy = sheep[j, 0] - shepherds[k, 0], sheep[j, 1] - shepherds[k, 1]
-            d = math.sqrt(dx * dx + dy * dy)
-            if 0.0 < d < r_shepherd:  # N'_k(t)
-                score = to_goal[j] - alpha * d
-                if score > best_score:
-                    best, best_score = j, score
-        has_target[k] = best >= 0
-        chosen = max(best, 0)
-        targets[k, 0], targets[k, 1] = sheep[chosen, 0], sheep[chosen, 1]
+    r_shepherd = model[R_SHEPHERD]
+    best, best_score = -1, -math.inf
+    for j in range(sheep.shape[0]):
+        dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+        d = math.sqrt(dx * dx + dy * dy)
+        if 0.0 < d < r_shepherd:  # N'_k(t)
+            score = to_goal[j] - alpha * d
+            if score > best_score:
+                best, best_score = j, score
+    chosen = max(best, 0)
+    return sheep[chosen, 0], sheep[chosen, 1], best >= 0
 
 
 @njit(cache=True, error_model="numpy")
@@ -362,7 +379,7 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
     threshold (and for theta >= pi) the reference's atan2 form decides.
     """
-    _, seen, distance, order, buffer, unit_x, unit_y, kept_list, kept = work
+    seen, distance, order, buffer, unit_x, unit_y, kept_list, kept = work[1:9]
     for m in range(n_seen):
         j = seen[m]
         order[m] = j
@@ -399,7 +416,7 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
 @njit(cache=True, error_model="numpy")
 def _keep_distance(sheep, qx, qy, model, occluded, work):
     """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4)."""
-    _, seen, distance, _, _, _, _, _, kept = work
+    seen, distance, kept = work[1], work[2], work[8]
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     reach2 = r_shepherd * r_shepherd * _REACH_MARGIN
@@ -429,12 +446,15 @@ def _keep_distance(sheep, qx, qy, model, occluded, work):
 
 
 @njit(cache=True, error_model="numpy")
-def _spread_out(shepherds, k, model):
-    """v_k4 = -|x_g - q_k| mean over M'_k of psi(q_l - q_k) (Section 3)."""
+def _spread_out(shepherds, k, present, model):
+    """v_k4 = -|x_g - q_k| mean over M'_k of psi(q_l - q_k) (Section 3); shepherd k is
+    at shepherds[k], and only the ``present`` ones can be in M'_k."""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     sx, sy, n = 0.0, 0.0, 0
     for ell in range(shepherds.shape[0]):
+        if not present[ell]:
+            continue
         dx, dy = shepherds[ell, 0] - qx, shepherds[ell, 1] - qy
         d = math.sqrt(dx * dx + dy * dy)
         if 0.0 < d < r_shepherd:  # M'_k(t)
@@ -448,25 +468,62 @@ def _spread_out(shepherds, k, model):
 
 
 @njit(cache=True, error_model="numpy")
-def shepherd_moves(algorithm, sheep, shepherds, targets, has_target, model, move, work):
+def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
+    """Shepherd k's view (see :mod:`shepherding.sensing`): p_j + noise[k, j] into
+    seen_sheep [N, 2] and q_l + noise[k, N + l] into seen_shepherds [M, 2]."""
+    N = sheep.shape[0]
+    for j in range(N):
+        seen_sheep[j, 0] = sheep[j, 0] + noise[k, j, 0]
+        seen_sheep[j, 1] = sheep[j, 1] + noise[k, j, 1]
+    for ell in range(shepherds.shape[0]):
+        seen_shepherds[ell, 0] = shepherds[ell, 0] + noise[k, N + ell, 0]
+        seen_shepherds[ell, 1] = shepherds[ell, 1] + noise[k, N + ell, 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _shepherd_move(algorithm, sheep, shepherds, k, present, model, work):
+    """v_k = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 of shepherd k from a view (sheep,
+    shepherds) in which it stands at shepherds[k], after :func:`_prepare` of that view."""
+    qx, qy = shepherds[k, 0], shepherds[k, 1]
+    tx, ty, has_target = _target(algorithm, sheep, qx, qy, model, work)
+    v1x, v1y = 0.0, 0.0
+    if has_target:
+        v1x, v1y = _phi(tx - qx, ty - qy)
+    v2x, v2y = _keep_distance(sheep, qx, qy, model, algorithm == FAT_OCC, work)
+    gx, gy = _phi(model[GOAL_X] - qx, model[GOAL_Y] - qy)
+    v3x, v3y = -gx, -gy
+    v4x, v4y = _spread_out(shepherds, k, present, model)
+    d1, d2, d3, d4 = model[D1], model[D2], model[D3], model[D4]
+    return d1 * v1x + d2 * v2x + d3 * v3x + d4 * v4x, d1 * v1y + d2 * v2y + d3 * v3y + d4 * v4y
+
+
+@njit(cache=True, error_model="numpy")
+def shepherd_moves(algorithm, sheep, shepherds, present, moving, noise, model, move, work):
     """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 (Section 3) into move [M, 2].
 
     v_k1 = phi(xi_k - q_k) (0 without a target), v_k2 Eq. (4), v_k3 = -phi(x_g - q_k),
-    v_k4 the goal-weighted repulsion between shepherds. work: from shepherd_work(N).
+    v_k4 the goal-weighted repulsion between the ``present`` shepherds. A shepherd not
+    ``moving`` (failed) has v_k = 0. noise [M, N + M, 2]: each shepherd computes from its
+    own view (:func:`observe`); an empty one (shape [0, ...]) means exact sensing, where
+    all share the true positions. work: from shepherd_work(N, M).
     """
-    occluded = algorithm == FAT_OCC
-    d1, d2, d3, d4 = model[D1], model[D2], model[D3], model[D4]
+    noisy = noise.shape[0] > 0
+    seen_sheep, seen_shepherds = work[9], work[10]
+    if not noisy:
+        _prepare(algorithm, sheep, model, work)
     for k in range(shepherds.shape[0]):
-        qx, qy = shepherds[k, 0], shepherds[k, 1]
-        v1x, v1y = 0.0, 0.0
-        if has_target[k]:
-            v1x, v1y = _phi(targets[k, 0] - qx, targets[k, 1] - qy)
-        v2x, v2y = _keep_distance(sheep, qx, qy, model, occluded, work)
-        gx, gy = _phi(model[GOAL_X] - qx, model[GOAL_Y] - qy)
-        v3x, v3y = -gx, -gy
-        v4x, v4y = _spread_out(shepherds, k, model)
-        move[k, 0] = d1 * v1x + d2 * v2x + d3 * v3x + d4 * v4x
-        move[k, 1] = d1 * v1y + d2 * v2y + d3 * v3y + d4 * v4y
+        if not moving[k]:
+            move[k, 0], move[k, 1] = 0.0, 0.0
+        elif noisy:
+            observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
+            _prepare(algorithm, seen_sheep, model, work)
+            move[k, 0], move[k, 1] = _shepherd_move(
+                algorithm, seen_sheep, seen_shepherds, k, present, model, work
+            )
+        else:
+            move[k, 0], move[k, 1] = _shepherd_move(
+                algorithm, sheep, shepherds, k, present, model, work
+            )
 
 
 # --------------------------------------------------------------------------- steps, trials
@@ -479,19 +536,20 @@ def advance(
     shepherds,
     prev_sheep_move,
     model,
+    present,
+    moving,
+    noise,
     sheep_move,
     shepherd_move,
-    targets,
-    has_target,
     sheep_scratch,
     shepherd_scratch,
 ):
     """One synchronous step in place (Sections 2-3): u(t) into sheep_move and v(t) into
-    shepherd_move, both from the state at t, then p += u and q += v."""
-    sheep_moves(sheep, shepherds, prev_sheep_move, model, sheep_move, sheep_scratch)
-    shepherd_targets(algorithm, sheep, shepherds, model, targets, has_target, shepherd_scratch)
+    shepherd_move, both from the state at t, then p += u and q += v. present / moving
+    [M] and noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
+    sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
     shepherd_moves(
-        algorithm, sheep, shepherds, targets, has_target, model, shepherd_move, shepherd_scratch
+        algorithm, sheep, shepherds, present, moving, noise, model, shepherd_move, shepherd_scratch
     )
     for i in range(sheep.shape[0]):
         sheep[i, 0] += sheep_move[i, 0]
@@ -502,25 +560,25 @@ def advance(
 
 
 @njit(cache=True)
-def step_fast(algorithm, sheep, shepherds, prev_sheep_move, model):
+def step_fast(algorithm, sheep, shepherds, prev_sheep_move, model, present, moving, noise):
     """One step from copies of the state: (sheep(t+1), shepherds(t+1), u(t), v(t)),
     like :func:`shepherding.step`. algorithm: a code from ALGORITHM_CODES."""
     N, M = sheep.shape[0], shepherds.shape[0]
     sheep1, shepherds1 = sheep.copy(), shepherds.copy()
     sheep_move, shepherd_move = np.empty((N, 2)), np.empty((M, 2))
-    targets, has_target = np.empty((M, 2)), np.empty(M, np.bool_)
     advance(
         algorithm,
         sheep1,
         shepherds1,
         prev_sheep_move,
         model,
+        present,
+        moving,
+        noise,
         sheep_move,
         shepherd_move,
-        targets,
-        has_target,
         sheep_work(N),
-        shepherd_work(N),
+        shepherd_work(N, M),
     )
     return sheep1, shepherds1, sheep_move, shepherd_move
 
@@ -538,37 +596,64 @@ def count_in_goal(sheep, model):
 
 
 @njit(cache=True, error_model="numpy")
-def run_trial(algorithm, sheep, shepherds, model, max_steps, record, sheep_path, shepherd_path):
-    """Step until every sheep is in the goal (checked after each step) or max_steps.
+def run_trial(
+    algorithm,
+    sheep,
+    shepherds,
+    prev_move,
+    model,
+    present,
+    moving,
+    faults,
+    noise,
+    first,
+    stop,
+    travelled,
+    record,
+    sheep_path,
+    shepherd_path,
+):
+    """Steps t = first .. stop - 1 until every sheep is in the goal (checked after each
+    step); the state carries over between calls, so a trial may run in several.
 
-    sheep [N, 2] and shepherds [M, 2] are advanced in place; with ``record`` the states
-    at t = 0..steps go to sheep_path [max_steps+1, N, 2] and shepherd_path. Returns
-    (success, steps, travelled = sum_t sum_k |v_k(t)|, sheep in goal at the end).
+    sheep [N, 2], shepherds [M, 2], prev_move [N, 2] = u(first - 1) and the masks
+    present / moving [M] are advanced in place. faults = (failed indices, fault step,
+    remove): at t = fault step the failed stop moving and, with remove, leave the world.
+    noise [stop - first, M, N + M, 2] holds the steps' observation errors, or is empty
+    (shape [0, ...]) for exact sensing. With ``record`` the state after step t goes to
+    sheep_path[t + 1] and shepherd_path[t + 1] ([max_steps + 1, ., 2]; the caller stores
+    t = 0). travelled: sum_t sum_k |v_k(t)| before ``first``, to which each step adds in
+    turn (as the reference does). Returns (success, steps done in all, travelled, sheep
+    in goal at the end).
     """
     N, M = sheep.shape[0], shepherds.shape[0]
-    prev_move, move = np.zeros((N, 2)), np.zeros((N, 2))  # u(-1) = 0
-    shepherd_move, speeds = np.empty((M, 2)), np.empty(M)
-    targets, has_target = np.empty((M, 2)), np.empty(M, np.bool_)
-    sheep_scratch, shepherd_scratch = sheep_work(N), shepherd_work(N)
-    if record:
-        sheep_path[0] = sheep
-        shepherd_path[0] = shepherds
-    travelled, steps, inside = 0.0, 0, 0
-    while steps < max_steps:
-        steps += 1
+    failed, fault_step, remove = faults
+    move, shepherd_move, speeds = np.zeros((N, 2)), np.empty((M, 2)), np.empty(M)
+    exact = np.empty((0, 0, 2))
+    sheep_scratch, shepherd_scratch = sheep_work(N), shepherd_work(N, M)
+    steps, inside = first, 0
+    while steps < stop:
+        if steps == fault_step:
+            for k in failed:
+                moving[k] = False
+                if remove:
+                    present[k] = False
+        step_noise = noise[steps - first] if noise.shape[0] > 0 else exact
         advance(
             algorithm,
             sheep,
             shepherds,
             prev_move,
             model,
+            present,
+            moving,
+            step_noise,
             move,
             shepherd_move,
-            targets,
-            has_target,
             sheep_scratch,
             shepherd_scratch,
         )
+        steps += 1
         for k in range(M):
             vx, vy = shepherd_move[k, 0], shepherd_move[k, 1]
             speeds[k] = math.sqrt(vx * vx + vy * vy)
@@ -576,7 +661,7 @@ def run_trial(algorithm, sheep, shepherds, model, max_steps, record, sheep_path,
         if record:
             sheep_path[steps] = sheep
             shepherd_path[steps] = shepherds
-        prev_move, move = move, prev_move
+        prev_move[:] = move
         inside = count_in_goal(sheep, model)
         if inside == N:
             break
@@ -597,37 +682,93 @@ def _state(array, name: str, rows: int | None = None) -> np.ndarray:
     return state
 
 
-def step_fast_py(algorithm, sheep, shepherds, prev_sheep_move, params: Params):
+def step_fast_py(
+    algorithm,
+    sheep,
+    shepherds,
+    prev_sheep_move,
+    params: Params,
+    present=None,
+    moving=None,
+    noise=None,
+):
     """:func:`step_fast` called like :func:`shepherding.step`."""
-    check_trial(algorithm=algorithm)
-    sheep = _state(sheep, "sheep")
-    return step_fast(
-        ALGORITHM_CODES[algorithm],
-        sheep,
-        _state(shepherds, "shepherds"),
-        _state(prev_sheep_move, "prev_sheep_move", rows=len(sheep)),
-        pack_model(params),
-    )
-
-
-def simulate_fast(algorithm, sheep, shepherds, params: Params, record: bool = False):
-    """One trial from sheep [N, 2] and shepherds [M, 2] at t = 0 -> SimulationResult."""
     check_trial(algorithm=algorithm)
     sheep, shepherds = _state(sheep, "sheep"), _state(shepherds, "shepherds")
     N, M = len(sheep), len(shepherds)
-    rows = params.max_steps + 1 if record else 1
-    sheep_path, shepherd_path = np.empty((rows, N, 2)), np.empty((rows, M, 2))
-    success, steps, travelled, inside = run_trial(
+    return step_fast(
         ALGORITHM_CODES[algorithm],
         sheep,
         shepherds,
+        _state(prev_sheep_move, "prev_sheep_move", rows=len(sheep)),
         pack_model(params),
-        params.max_steps,
-        record,
-        sheep_path,
-        shepherd_path,
+        _mask(present, M),
+        _mask(moving, M),
+        np.empty((0, 0, 2)) if noise is None else _noise(noise, (M, N + M, 2)),
     )
+
+
+def _mask(values, M: int) -> np.ndarray:
+    """A bool [M] copy of a mask, all True when None."""
+    mask = np.ones(M, np.bool_) if values is None else np.array(values, np.bool_)
+    if mask.shape != (M,):
+        raise ValueError(f"mask has shape {mask.shape}: need one flag per shepherd ({M})")
+    return mask
+
+
+def _noise(block, shape) -> np.ndarray:
+    block = np.ascontiguousarray(block, dtype=np.float64)
+    if block.shape[-3:] != shape:
+        raise ValueError(f"noise has shape {block.shape}: need [..., {', '.join(map(str, shape))}]")
+    return block
+
+
+def simulate_fast(
+    algorithm, sheep, shepherds, params: Params, record: bool = False, failed=(), noise=None
+):
+    """One trial from sheep [N, 2] and shepherds [M, 2] at t = 0 -> SimulationResult.
+
+    failed: indices of the shepherds that fail at params.fault_step (ignored unless
+    params.fault_count > 0); noise: an iterator of consecutive noise blocks
+    [n, M, N + M, 2] (:func:`shepherding.sensing.noise_blocks`) or None for exact sensing.
+    Without noise the whole trial is one call into the kernel; with it, one per block.
+    """
+    check_trial(algorithm=algorithm)
+    sheep, shepherds = _state(sheep, "sheep"), _state(shepherds, "shepherds")
+    N, M = len(sheep), len(shepherds)
+    failed = np.array(failed if params.faulty else (), dtype=np.int64)
+    if np.any((failed < 0) | (failed >= M)):
+        raise ValueError(f"failed={failed.tolist()} is not allowed: shepherds are 0..{M - 1}")
+    faults = (failed, params.fault_step, params.fault_mode == "remove")
+    rows = params.max_steps + 1 if record else 1
+    sheep_path, shepherd_path = np.empty((rows, N, 2)), np.empty((rows, M, 2))
+    sheep_path[0], shepherd_path[0] = sheep, shepherds
+    prev_move, present, moving = np.zeros((N, 2)), _mask(None, M), _mask(None, M)
+    code, model = ALGORITHM_CODES[algorithm], pack_model(params)
+    steps, travelled, success, inside = 0, 0.0, False, 0
+    while steps < params.max_steps and not success:
+        block = np.empty((0, M, N + M, 2)) if noise is None else _noise(next(noise), (M, N + M, 2))
+        stop = params.max_steps if noise is None else min(params.max_steps, steps + len(block))
+        success, steps, travelled, inside = run_trial(
+            code,
+            sheep,
+            shepherds,
+            prev_move,
+            model,
+            present,
+            moving,
+            faults,
+            block,
+            steps,
+            stop,
+            travelled,
+            record,
+            sheep_path,
+            shepherd_path,
+        )
     trajectory = None
     if record:
         trajectory = Trajectory(sheep_path[: steps + 1].copy(), shepherd_path[: steps + 1].copy())
-    return SimulationResult(bool(success), int(steps), travelled / M, int(inside), trajectory)
+    return SimulationResult(
+        bool(success), int(steps), travelled / M, int(inside), trajectory, tuple(failed.tolist())
+    )

@@ -1,4 +1,9 @@
-"""Model parameters: the paper's Section 4.1 defaults, frozen and validated."""
+"""Model parameters: the paper's Section 4.1 defaults, frozen and validated.
+
+The robustness extensions (failing shepherds, noisy sensing; journal version of the
+paper) are extra fields whose defaults give the plain model exactly: see
+:data:`EXTENSION_DEFAULTS` and :meth:`Params.identity`.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,16 @@ from dataclasses import dataclass
 # Bump when a change to the model alters any trial's result: stored trials of an
 # older version are never reused or pooled with newer ones.
 MODEL_VERSION = 1
+
+FAULT_MODES = ("freeze", "remove")
+# The extension fields and the values at which they change nothing (the paper's model).
+# A trial's identity leaves them out at these values, so plain trials keep their keys.
+EXTENSION_DEFAULTS = {
+    "fault_count": 0,
+    "fault_step": 100,
+    "fault_mode": "freeze",
+    "noise_sigma": 0.0,
+}
 
 
 @dataclass(frozen=True)
@@ -25,6 +40,15 @@ class Params:
     paper; our defaults): clusters of radius ``placement_spread`` centred
     ``placement_distance`` from the origin, or a ring of that radius with each shepherd
     moved within ``ring_jitter``.
+
+    Robustness (ours, the journal version's studies): ``fault_count`` shepherds, drawn
+    from the trial's seed, fail at step ``fault_step`` (their moves v(t) for t >=
+    fault_step are zero); ``fault_mode`` "freeze" leaves them standing (still repelling
+    sheep and seen by the others), "remove" takes them out of the world. With
+    fault_count = 0 the step and mode change nothing and are set to their defaults, so
+    equal trials have equal Params. ``noise_sigma``: standard deviation, per coordinate,
+    of the Gaussian error in every position a shepherd observes (0: exact sensing). A
+    fault_count above M is refused where M is known (:func:`shepherding.choices.check_trial`).
     """
 
     N: int = 50
@@ -51,10 +75,28 @@ class Params:
     placement_distance: float = 100.0
     placement_spread: float = 15.0
     ring_jitter: float = 4.5
+    fault_count: int = 0
+    fault_step: int = 100
+    fault_mode: str = "freeze"
+    noise_sigma: float = 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             object.__setattr__(self, f.name, _coerce(f.name, getattr(self, f.name), f.type))
+        if self.fault_mode not in FAULT_MODES:
+            raise ValueError(
+                f"fault_mode={self.fault_mode!r} is not known: use one of {', '.join(FAULT_MODES)}"
+            )
+        for name in ("fault_count", "fault_step"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be >= 0")
+        if self.noise_sigma < 0:
+            raise ValueError(f"noise_sigma={self.noise_sigma} is not allowed: must be >= 0")
+        if self.fault_count == 0:  # no one fails: when and how mean nothing
+            object.__setattr__(self, "fault_step", EXTENSION_DEFAULTS["fault_step"])
+            object.__setattr__(self, "fault_mode", EXTENSION_DEFAULTS["fault_mode"])
+        if self.noise_sigma == 0:
+            object.__setattr__(self, "noise_sigma", 0.0)  # not -0.0
         if self.N < 1:
             raise ValueError(f"N={self.N} is not allowed: need at least 1 sheep")
         if self.max_steps < 1:
@@ -93,9 +135,32 @@ class Params:
         """Field name -> value, with ``goal`` as a tuple."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
+    def identity(self) -> dict:
+        """:meth:`as_dict` without the extension fields at their defaults: what names a
+        trial, unchanged for every trial of the plain model."""
+        return {
+            name: value
+            for name, value in self.as_dict().items()
+            if name not in EXTENSION_DEFAULTS or value != EXTENSION_DEFAULTS[name]
+        }
+
+    @property
+    def faulty(self) -> bool:
+        """Whether some shepherds fail."""
+        return self.fault_count > 0
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the shepherds' observations carry noise."""
+        return self.noise_sigma > 0
+
 
 def _coerce(name: str, value, kind: str):
-    """``value`` as the field's type (int, float or a float pair), finite, or ValueError."""
+    """``value`` as the field's type (int, float, str or a float pair), finite, or ValueError."""
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ValueError(f"{name}={value!r} is not allowed: must be text")
+        return value
     if isinstance(value, str | bytes):
         raise ValueError(f"{name}={value!r} is not allowed: must be a number, not text")
     if kind == "tuple[float, float]":

@@ -2,7 +2,8 @@
 
 Common random numbers: the flock depends only on (seed, N, sheep_radius) and the
 shepherds only on (seed, pattern, M, placement parameters), so every algorithm and
-every gain setting sees the same flock for the same seed.
+every gain setting sees the same flock for the same seed. Failures and sensing noise
+draw from streams of their own, so turning them on leaves the starts unchanged.
 """
 
 from __future__ import annotations
@@ -12,8 +13,10 @@ import numpy as np
 from shepherding.choices import check_trial
 from shepherding.params import Params
 
-# spawn_key slots of a trial's SeedSequence, one per independent random stream.
-SHEEP_STREAM, SHEPHERD_STREAM = 0, 1
+# spawn_key slots of a trial's SeedSequence, one per independent random stream: the
+# flock, the shepherds' starts, which shepherds fail (shepherding.faults) and the
+# shepherds' observation noise (shepherding.sensing).
+SHEEP_STREAM, SHEPHERD_STREAM, FAULT_STREAM, NOISE_STREAM = 0, 1, 2, 3
 
 
 def stream(seed: int, slot: int) -> np.random.Generator:

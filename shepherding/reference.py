@@ -16,15 +16,26 @@ def step(
     shepherds: np.ndarray,
     prev_sheep_move: np.ndarray,
     params: Params,
+    present: np.ndarray | None = None,
+    moving: np.ndarray | None = None,
+    noise: np.ndarray | None = None,
 ):
     """Advance every agent from the state at t (Sections 2-3, all updates synchronous).
 
     sheep [N, 2], shepherds [M, 2], prev_sheep_move [N, 2] = u(t-1) (zeros at t = 0).
+    The robustness studies' state (defaults: the paper's model): present [M], shepherds
+    in the world (a removed one is seen by no sheep and no shepherd); moving [M],
+    shepherds that move (a failed one's v_k(t) = 0); noise [M, N + M, 2], this step's
+    observation errors (:mod:`shepherding.sensing`), None for exact sensing.
     Returns (sheep(t+1), shepherds(t+1), u(t), v(t)).
     """
     check_trial(algorithm=algorithm)
-    sheep_move = sheep_moves(sheep, shepherds, prev_sheep_move, params)
-    shepherd_move = shepherd_moves(algorithm, sheep, shepherds, params)
+    M = len(shepherds)
+    present = np.ones(M, bool) if present is None else np.asarray(present, bool)
+    moving = np.ones(M, bool) if moving is None else np.asarray(moving, bool)
+    sheep_move = sheep_moves(sheep, shepherds[present], prev_sheep_move, params)
+    shepherd_move = shepherd_moves(algorithm, sheep, shepherds, params, present, noise)
+    shepherd_move = np.where(moving[:, None], shepherd_move, 0.0)
     return sheep + sheep_move, shepherds + shepherd_move, sheep_move, shepherd_move
 
 

@@ -2,6 +2,9 @@
 
 The algorithms differ only in the target xi_k (Eq. 2, or OTS's collecting point) and,
 for FAT-OCC, in which sheep v_k2 averages over. Shapes: sheep [N, 2], shepherds [M, 2].
+Each shepherd computes from its own view of the world (:mod:`shepherding.sensing`):
+sheep [M, N, 2] and shepherds [M, M, 2], row k what shepherd k observes; functions that
+take views also take plain [N, 2] / [M, 2] arrays, meaning everyone sees the truth.
 """
 
 from __future__ import annotations
@@ -10,6 +13,15 @@ import numpy as np
 
 from shepherding.operators import masked_mean, neighbours, phi, psi
 from shepherding.params import Params
+from shepherding.sensing import views
+
+
+def own_positions(shepherds: np.ndarray) -> np.ndarray:
+    """Where each shepherd sees itself: the diagonal [k, k] of a view [M, M, 2]; [M, 2]."""
+    if shepherds.ndim == 2:
+        return shepherds
+    index = np.arange(len(shepherds))
+    return shepherds[index, index]
 
 
 def nearer_target(
@@ -17,19 +29,22 @@ def nearer_target(
 ) -> tuple[np.ndarray, np.ndarray]:
     """xi_k = argmax_{j in N'_k} (|p_j - x_g| - alpha |p_j - q_k|), Eq. (2).
 
-    Lowest index on ties. Returns (targets [M, 2], has_target [M]); a shepherd that
-    sees no sheep has no target.
+    sheep: [N, 2] or each shepherd's view [M, N, 2]; shepherds [M, 2]: where each sees
+    itself. Lowest index on ties. Returns (targets [M, 2], has_target [M]); a shepherd
+    that sees no sheep has no target.
     """
-    to_goal = np.linalg.norm(sheep - goal, axis=-1)[None, :]
-    to_shepherd = np.linalg.norm(sheep[None, :, :] - shepherds[:, None, :], axis=-1)
+    sheep = np.broadcast_to(sheep, seen.shape + (2,))
+    to_goal = np.linalg.norm(sheep - goal, axis=-1)
+    to_shepherd = np.linalg.norm(sheep - shepherds[:, None, :], axis=-1)
     score = np.where(seen, to_goal - alpha * to_shepherd, -np.inf)
-    return sheep[np.argmax(score, axis=1)], seen.any(axis=1)
+    return sheep[np.arange(len(seen)), np.argmax(score, axis=1)], seen.any(axis=1)
 
 
 def ots_target(
     sheep: np.ndarray, goal: np.ndarray, params: Params, behind_farthest: bool
 ) -> np.ndarray:
-    """Online target switching (Section 4.2.4), one point for every shepherd.
+    """Online target switching (Section 4.2.4): the one point for every shepherd, from
+    a view of the whole flock (global knowledge; with noise, each shepherd's own view).
 
     pbar is the flock's centre, p# the sheep farthest from it (lowest index on ties).
     Gathered (|p# - pbar| <= R^ots): drive from pbar + d phi(pbar - x_g). Otherwise
@@ -77,28 +92,51 @@ def away_from_goal(shepherds: np.ndarray, goal: np.ndarray) -> np.ndarray:
 
 
 def spread_out(
-    shepherds: np.ndarray, goal: np.ndarray, r_shepherd: float, r_floor: float
+    shepherds: np.ndarray,
+    goal: np.ndarray,
+    r_shepherd: float,
+    r_floor: float,
+    present: np.ndarray | None = None,
 ) -> np.ndarray:
-    """v_k4 = -|x_g - q_k| mean_{l in M'_k} psi(q_l - q_k)."""
-    offsets = shepherds[None, :, :] - shepherds[:, None, :]  # [k, l] = q_l - q_k
-    seen = neighbours(np.linalg.norm(offsets, axis=-1), r_shepherd)
-    weight = np.linalg.norm(goal - shepherds, axis=-1, keepdims=True)
+    """v_k4 = -|x_g - q_k| mean_{l in M'_k} psi(q_l - q_k).
+
+    shepherds: [M, 2] or each one's view [M, M, 2]; present [M]: who is in the world
+    (a removed shepherd is in no M'_k; default all).
+    """
+    own = own_positions(shepherds)
+    offsets = np.broadcast_to(shepherds, (len(own),) * 2 + (2,)) - own[:, None, :]
+    seen = neighbours(np.linalg.norm(offsets, axis=-1), r_shepherd)  # [k, l]: q_l - q_k
+    if present is not None:
+        seen &= present[None, :]
+    weight = np.linalg.norm(goal - own, axis=-1, keepdims=True)
     return -weight * masked_mean(psi(offsets, r_floor), seen)
 
 
 def shepherd_moves(
-    algorithm: str, sheep: np.ndarray, shepherds: np.ndarray, params: Params
+    algorithm: str,
+    sheep: np.ndarray,
+    shepherds: np.ndarray,
+    params: Params,
+    present: np.ndarray | None = None,
+    noise: np.ndarray | None = None,
 ) -> np.ndarray:
-    """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 for every shepherd; shape [M, 2]."""
+    """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 for every shepherd; shape [M, 2].
+
+    Each computes from its own view (:func:`shepherding.sensing.views` of ``noise``,
+    [M, N + M, 2] or None for exact sensing); present [M]: shepherds in the world.
+    """
     goal = np.asarray(params.goal)
-    offsets = sheep[None, :, :] - shepherds[:, None, :]  # [k, j] = p_j - q_k
+    sheep_seen, shepherds_seen = views(sheep, shepherds, noise)
+    own = own_positions(shepherds_seen)
+    offsets = sheep_seen - own[:, None, :]  # [k, j] = p_j - q_k as shepherd k sees it
     seen = neighbours(np.linalg.norm(offsets, axis=-1), params.r_shepherd)
     if algorithm in ("ots", "ots_strombom"):
-        point = ots_target(sheep, goal, params, behind_farthest=algorithm == "ots_strombom")
-        targets, has_target = np.broadcast_to(point, shepherds.shape), np.ones(len(shepherds), bool)
+        behind = algorithm == "ots_strombom"
+        targets = np.array([ots_target(view, goal, params, behind) for view in sheep_seen])
+        has_target = np.ones(len(own), bool)
     else:
         alpha = params.alpha if algorithm == "proposed" else 0.0
-        targets, has_target = nearer_target(sheep, shepherds, seen, alpha, goal)
+        targets, has_target = nearer_target(sheep_seen, own, seen, alpha, goal)
     repelled_by = seen
     if algorithm == "fat_occ":
         repelled_by = np.array(
@@ -108,8 +146,8 @@ def shepherd_moves(
             ]
         ).reshape(seen.shape)
     return (
-        params.d1 * chase(targets, has_target, shepherds)
+        params.d1 * chase(targets, has_target, own)
         + params.d2 * keep_distance(offsets, repelled_by, params.r_floor)
-        + params.d3 * away_from_goal(shepherds, goal)
-        + params.d4 * spread_out(shepherds, goal, params.r_shepherd, params.r_floor)
+        + params.d3 * away_from_goal(own, goal)
+        + params.d4 * spread_out(shepherds_seen, goal, params.r_shepherd, params.r_floor, present)
     )

@@ -8,9 +8,11 @@ from typing import NamedTuple
 import numpy as np
 
 from shepherding.choices import check_trial
+from shepherding.faults import failing_shepherds, fault_masks
 from shepherding.params import Params
 from shepherding.placement import initial_state
 from shepherding.reference import in_goal, step
+from shepherding.sensing import noise_blocks
 
 BACKENDS = ("fast", "reference")
 
@@ -25,13 +27,16 @@ class Trajectory(NamedTuple):
 @dataclass(frozen=True)
 class SimulationResult:
     """success: all sheep in the goal; steps: t at success, else max_steps;
-    path_length: (1/M) sum_k sum_t |v_k(t)| (Section 4.3); sheep_in_goal: count at the end."""
+    path_length: (1/M) sum_k sum_t |v_k(t)| over all M shepherds' whole runs (Section
+    4.3; a failed shepherd's v is 0 once it fails); sheep_in_goal: count at the end;
+    failed: the shepherds that fail (or failed) at params.fault_step, ascending."""
 
     success: bool
     steps: int
     path_length: float
     sheep_in_goal: int
     trajectory: Trajectory | None = None
+    failed: tuple[int, ...] = ()
 
 
 def simulate(
@@ -44,26 +49,46 @@ def simulate(
     backend: str = "fast",
 ) -> SimulationResult:
     """Run one trial. ``backend="fast"`` uses the compiled kernel, ``"reference"`` loops
-    over :func:`shepherding.step`; both give the same trial."""
+    over :func:`shepherding.step`; both give the same trial.
+
+    The seed fixes the starts (streams 0, 1), which shepherds fail (stream 2,
+    :mod:`shepherding.faults`) and the sensing noise (stream 3, :mod:`shepherding.sensing`);
+    with fault_count = 0 and noise_sigma = 0 nothing is drawn from the last two.
+    """
     params = Params() if params is None else params
-    check_trial(algorithm=algorithm, pattern=pattern, M=M, seed=seed)
+    check_trial(algorithm=algorithm, pattern=pattern, M=M, seed=seed, params=params)
     if backend not in BACKENDS:
         raise ValueError(f"backend={backend!r} is not known: use one of {', '.join(BACKENDS)}")
     sheep, shepherds = initial_state(pattern, M, seed, params)
+    failed = failing_shepherds(seed, M, params)
+    noise = noise_blocks(seed, params.N, M, params.noise_sigma) if params.noisy else None
     if backend == "fast":
         from shepherding.kernel import simulate_fast
 
-        return simulate_fast(algorithm, sheep, shepherds, params, record)
-    return _simulate_reference(algorithm, sheep, shepherds, params, record)
+        return simulate_fast(algorithm, sheep, shepherds, params, record, failed, noise)
+    return _simulate_reference(algorithm, sheep, shepherds, params, record, failed, noise)
 
 
-def _simulate_reference(algorithm, sheep, shepherds, params, record) -> SimulationResult:
+def _noise_steps(blocks):
+    """Each step's noise [M, N + M, 2] from the blocks, or None forever without noise."""
+    while True:
+        if blocks is None:
+            yield None
+        else:
+            yield from next(blocks)
+
+
+def _simulate_reference(
+    algorithm, sheep, shepherds, params, record, failed, noise
+) -> SimulationResult:
     sheep_path, shepherd_path = [sheep], [shepherds]
     sheep_move = np.zeros_like(sheep)
     travelled = 0.0
+    per_step = _noise_steps(noise)
     for steps in range(1, params.max_steps + 1):
+        present, moving = fault_masks(len(shepherds), failed, steps - 1, params)
         sheep, shepherds, sheep_move, shepherd_move = step(
-            algorithm, sheep, shepherds, sheep_move, params
+            algorithm, sheep, shepherds, sheep_move, params, present, moving, next(per_step)
         )
         travelled += np.linalg.norm(shepherd_move, axis=-1).sum()
         if record:
@@ -74,5 +99,10 @@ def _simulate_reference(algorithm, sheep, shepherds, params, record) -> Simulati
             break
     trajectory = Trajectory(np.array(sheep_path), np.array(shepherd_path)) if record else None
     return SimulationResult(
-        bool(inside.all()), steps, travelled / len(shepherds), int(inside.sum()), trajectory
+        bool(inside.all()),
+        steps,
+        travelled / len(shepherds),
+        int(inside.sum()),
+        trajectory,
+        tuple(int(k) for k in failed),
     )

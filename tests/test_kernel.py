@@ -105,6 +105,45 @@ def test_one_step_equals_reference(algorithm, case):
         np.testing.assert_allclose(a, e, rtol=RTOL, atol=ATOL, err_msg=name)
 
 
+def _robustness_cases():
+    """(label, sheep, shepherds, prev, params, present, moving, noise): fault masks and
+    observation noise on some of the states above."""
+    rng = np.random.default_rng(20261214)
+    out = []
+    for label in ("random N=50 M=10 R=30.0", "coincident", "lattice", "some blind"):
+        _, sheep, shepherds, prev, params = next(s for s in STATES if s[0] == label)
+        N, M = len(sheep), len(shepherds)
+        down = np.arange(M) % 3 == 1  # every third shepherd fails
+        noise = rng.normal(scale=2.0, size=(M, N + M, 2))
+        for name, present, moving, step_noise in [
+            ("frozen", None, ~down, None),
+            ("removed", ~down, ~down, None),
+            ("all removed", np.zeros(M, bool), np.zeros(M, bool), None),
+            ("noise", None, None, noise),
+            ("zero noise", None, None, np.zeros_like(noise)),
+            ("noise, removed", ~down, ~down, noise),
+            ("noise, frozen", None, ~down, 10 * noise),
+        ]:
+            out.append(
+                (f"{label}, {name}", sheep, shepherds, prev, params, present, moving, step_noise)
+            )
+    return out
+
+
+ROBUST_STATES = _robustness_cases()
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("case", ROBUST_STATES, ids=[s[0] for s in ROBUST_STATES])
+def test_one_step_with_faults_and_noise_equals_reference(algorithm, case):
+    _, sheep, shepherds, prev, params, present, moving, noise = case
+    expected = step(algorithm, sheep, shepherds, prev, params, present, moving, noise)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, params, present, moving, noise)
+    for name, a, e in zip(("sheep", "shepherds", "u", "v"), actual, expected, strict=True):
+        assert a.shape == e.shape, name
+        np.testing.assert_allclose(a, e, rtol=RTOL, atol=ATOL, err_msg=name)
+
+
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 def test_step_does_not_touch_its_inputs(algorithm):
     _, sheep, shepherds, prev, params = next(s for s in STATES if s[0] == "coincident")
@@ -187,6 +226,36 @@ def test_early_trajectories_agree(algorithm):
             )
             assert fast.path_length == pytest.approx(ref.path_length, rel=1e-9)
             assert fast.sheep_in_goal == ref.sheep_in_goal
+
+
+ROBUST_TRIALS = [
+    TRIAL_PARAMS.replace(max_steps=300, fault_count=2, fault_step=40, fault_mode="freeze"),
+    TRIAL_PARAMS.replace(max_steps=300, fault_count=2, fault_step=40, fault_mode="remove"),
+    TRIAL_PARAMS.replace(max_steps=300, fault_count=TRIAL_M, fault_step=0, fault_mode="remove"),
+    TRIAL_PARAMS.replace(max_steps=300, noise_sigma=3.0),
+    TRIAL_PARAMS.replace(max_steps=300, noise_sigma=1.0, fault_count=1, fault_step=20),
+]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize(
+    "params", ROBUST_TRIALS, ids=lambda p: f"k{p.fault_count}-{p.fault_mode}-s{p.noise_sigma:g}"
+)
+def test_whole_trials_with_faults_and_noise_are_bit_identical(algorithm, params):
+    """The kernel and the reference draw the same failures and add the same noise, so
+    whole recorded trials are equal to the last bit."""
+    trial = (algorithm, TRIAL_M, TRIAL_PATTERN, 1, params)
+    ref = simulate(*trial, record=True, backend="reference")
+    fast = simulate(*trial, record=True, backend="fast")
+    assert (fast.success, fast.steps, fast.sheep_in_goal) == (
+        ref.success,
+        ref.steps,
+        ref.sheep_in_goal,
+    )
+    assert fast.failed == ref.failed and len(fast.failed) == params.fault_count
+    assert fast.path_length == ref.path_length
+    np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
+    np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
 
 
 def test_success_and_counts_at_the_end():

@@ -11,6 +11,7 @@ import pytest
 
 from shepherding import ALGORITHMS, PATTERNS, Params, simulate
 from shepherding.choices import check_trial
+from shepherding.params import EXTENSION_DEFAULTS
 
 # the module that defines simulate (looked up from the function, whatever the module is called)
 simulate_module = sys.modules[simulate.__module__]
@@ -45,8 +46,10 @@ PAPER = {
 
 
 def test_defaults_are_the_papers():
-    assert Params().as_dict() == PAPER
-    assert set(PAPER) == {f.name for f in dataclasses.fields(Params)}
+    # the robustness extensions default to "off": the paper's model, and its identity
+    assert Params().as_dict() == PAPER | EXTENSION_DEFAULTS
+    assert set(PAPER) | set(EXTENSION_DEFAULTS) == {f.name for f in dataclasses.fields(Params)}
+    assert Params().identity() == PAPER
 
 
 def test_params_is_frozen():
