@@ -13,8 +13,10 @@ range of steps); :func:`simulate_fast` is what ``simulate`` calls. The robustnes
 studies travel as masks (present [M]: in the world; moving [M]: not failed) and as
 blocks of observation noise drawn in NumPy (:mod:`shepherding.sensing`), so both back
 ends add the very same numbers; without noise the kernel is handed no block at all.
-Parameters travel as one float64 array indexed by the constants below. Equation numbers
-are the paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
+The per-shepherd helpers are inlined (``inline="always"``): at M = 10 the calls and
+their reference counting cost more than the work. Parameters travel as one float64
+array indexed by the constants below. Equation numbers are the paper's as typeset:
+(1) the sheep forces, (3) the target rule, (4) v_k2.
 """
 
 from __future__ import annotations
@@ -248,10 +250,9 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
 
 
 @njit(cache=True)
-def shepherd_work(N, M):
-    """Scratch for the shepherd functions: [N] each (to_goal, seen, distance, and for
-    FAT-OCC order, sort buffer, unit offsets x and y, kept list, kept flags), then a
-    shepherd's view of the sheep [N, 2] and of the shepherds [M, 2], and OTS's point [2]."""
+def shepherd_work(N):
+    """Scratch for the shepherd functions, [N] each: (to_goal, seen, distance, and for
+    FAT-OCC order, sort buffer, unit offsets x and y, kept list, kept flags)."""
     return (
         np.empty(N),
         np.empty(N, np.int64),
@@ -262,10 +263,13 @@ def shepherd_work(N, M):
         np.empty(N),
         np.empty(N, np.int64),
         np.empty(N, np.bool_),
-        np.empty((N, 2)),
-        np.empty((M, 2)),
-        np.empty(2),
     )
+
+
+@njit(cache=True)
+def view_work(N, M):
+    """Scratch for one shepherd's noisy view: (sheep [N, 2], shepherds [M, 2])."""
+    return np.empty((N, 2)), np.empty((M, 2))
 
 
 @njit(cache=True, error_model="numpy")
@@ -297,32 +301,29 @@ def _ots_point(sheep, model, behind_farthest):
 
 
 @njit(cache=True, error_model="numpy")
-def _prepare(algorithm, sheep, model, work):
+def _prepare(algorithm, sheep, model, to_goal):
     """What every shepherd sharing one view of the sheep needs for its target: OTS's
-    point into work's ots_point, else |p_j - x_g| into work's to_goal [N]."""
+    point (returned), else |p_j - x_g| into to_goal [N] (and (0, 0) returned)."""
     if algorithm == OTS or algorithm == OTS_STROMBOM:
-        point = work[11]
-        point[0], point[1] = _ots_point(sheep, model, algorithm == OTS_STROMBOM)
-        return
-    to_goal = work[0]
+        return _ots_point(sheep, model, algorithm == OTS_STROMBOM)
     gx, gy = model[GOAL_X], model[GOAL_Y]
     for j in range(sheep.shape[0]):
         dx, dy = sheep[j, 0] - gx, sheep[j, 1] - gy
         to_goal[j] = math.sqrt(dx * dx + dy * dy)
+    return 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy")
-def _target(algorithm, sheep, qx, qy, model, work):
-    """xi_k of the shepherd at (qx, qy): (x, y, has_target), after :func:`_prepare`.
+@njit(cache=True, error_model="numpy", inline="always")
+def _target(algorithm, sheep, qx, qy, point, model, to_goal):
+    """xi_k of the shepherd at (qx, qy): (x, y, has_target), given :func:`_prepare`'s
+    point and to_goal for this view of the sheep.
 
     proposed / fat / fat_occ: argmax over N'_k(t) of |p_j - x_g| - alpha |p_j - q_k|,
     Eq. (3), with alpha = 0 for FAT; lowest index on ties; no target if N'_k is empty.
     ots / ots_strombom: the one collecting or driving point.
     """
     if algorithm == OTS or algorithm == OTS_STROMBOM:
-        point = work[11]
         return point[0], point[1], True
-    to_goal = work[0]
     alpha = model[ALPHA] if algorithm == PROPOSED else 0.0
     r_shepherd = model[R_SHEPHERD]
     best, best_score = -1, -math.inf
@@ -379,7 +380,7 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
     threshold (and for theta >= pi) the reference's atan2 form decides.
     """
-    seen, distance, order, buffer, unit_x, unit_y, kept_list, kept = work[1:9]
+    _, seen, distance, order, buffer, unit_x, unit_y, kept_list, kept = work
     for m in range(n_seen):
         j = seen[m]
         order[m] = j
@@ -413,10 +414,10 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
             n_kept += 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _keep_distance(sheep, qx, qy, model, occluded, work):
     """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4)."""
-    seen, distance, kept = work[1], work[2], work[8]
+    _, seen, distance, _, _, _, _, _, kept = work
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     reach2 = r_shepherd * r_shepherd * _REACH_MARGIN
@@ -445,7 +446,7 @@ def _keep_distance(sheep, qx, qy, model, occluded, work):
     return -_mean(sx, n), -_mean(sy, n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _spread_out(shepherds, k, present, model):
     """v_k4 = -|x_g - q_k| mean over M'_k of psi(q_l - q_k) (Section 3); shepherd k is
     at shepherds[k], and only the ``present`` ones can be in M'_k."""
@@ -480,12 +481,12 @@ def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
         seen_shepherds[ell, 1] = shepherds[ell, 1] + noise[k, N + ell, 1]
 
 
-@njit(cache=True, error_model="numpy")
-def _shepherd_move(algorithm, sheep, shepherds, k, present, model, work):
+@njit(cache=True, error_model="numpy", inline="always")
+def _shepherd_move(algorithm, sheep, shepherds, k, present, point, model, work):
     """v_k = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 of shepherd k from a view (sheep,
-    shepherds) in which it stands at shepherds[k], after :func:`_prepare` of that view."""
+    shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point."""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
-    tx, ty, has_target = _target(algorithm, sheep, qx, qy, model, work)
+    tx, ty, has_target = _target(algorithm, sheep, qx, qy, point, model, work[0])
     v1x, v1y = 0.0, 0.0
     if has_target:
         v1x, v1y = _phi(tx - qx, ty - qy)
@@ -498,31 +499,34 @@ def _shepherd_move(algorithm, sheep, shepherds, k, present, model, work):
 
 
 @njit(cache=True, error_model="numpy")
-def shepherd_moves(algorithm, sheep, shepherds, present, moving, noise, model, move, work):
+def shepherd_moves(algorithm, sheep, shepherds, present, moving, noise, model, move, work, views):
     """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 (Section 3) into move [M, 2].
 
     v_k1 = phi(xi_k - q_k) (0 without a target), v_k2 Eq. (4), v_k3 = -phi(x_g - q_k),
     v_k4 the goal-weighted repulsion between the ``present`` shepherds. A shepherd not
     ``moving`` (failed) has v_k = 0. noise [M, N + M, 2]: each shepherd computes from its
-    own view (:func:`observe`); an empty one (shape [0, ...]) means exact sensing, where
-    all share the true positions. work: from shepherd_work(N, M).
+    own view (:func:`observe` into ``views`` from view_work(N, M)); an empty one (shape
+    [0, ...]) means exact sensing, where all share the true positions and one
+    :func:`_prepare`. work: from shepherd_work(N).
     """
-    noisy = noise.shape[0] > 0
-    seen_sheep, seen_shepherds = work[9], work[10]
-    if not noisy:
-        _prepare(algorithm, sheep, model, work)
-    for k in range(shepherds.shape[0]):
-        if not moving[k]:
+    point = np.empty(2)
+    if noise.shape[0] == 0:
+        point[0], point[1] = _prepare(algorithm, sheep, model, work[0])
+        for k in range(shepherds.shape[0]):
             move[k, 0], move[k, 1] = 0.0, 0.0
-        elif noisy:
+            if moving[k]:
+                move[k, 0], move[k, 1] = _shepherd_move(
+                    algorithm, sheep, shepherds, k, present, point, model, work
+                )
+        return
+    seen_sheep, seen_shepherds = views
+    for k in range(shepherds.shape[0]):
+        move[k, 0], move[k, 1] = 0.0, 0.0
+        if moving[k]:
             observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-            _prepare(algorithm, seen_sheep, model, work)
+            point[0], point[1] = _prepare(algorithm, seen_sheep, model, work[0])
             move[k, 0], move[k, 1] = _shepherd_move(
-                algorithm, seen_sheep, seen_shepherds, k, present, model, work
-            )
-        else:
-            move[k, 0], move[k, 1] = _shepherd_move(
-                algorithm, sheep, shepherds, k, present, model, work
+                algorithm, seen_sheep, seen_shepherds, k, present, point, model, work
             )
 
 
@@ -543,13 +547,23 @@ def advance(
     shepherd_move,
     sheep_scratch,
     shepherd_scratch,
+    views,
 ):
     """One synchronous step in place (Sections 2-3): u(t) into sheep_move and v(t) into
     shepherd_move, both from the state at t, then p += u and q += v. present / moving
     [M] and noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
     sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
     shepherd_moves(
-        algorithm, sheep, shepherds, present, moving, noise, model, shepherd_move, shepherd_scratch
+        algorithm,
+        sheep,
+        shepherds,
+        present,
+        moving,
+        noise,
+        model,
+        shepherd_move,
+        shepherd_scratch,
+        views,
     )
     for i in range(sheep.shape[0]):
         sheep[i, 0] += sheep_move[i, 0]
@@ -578,7 +592,8 @@ def step_fast(algorithm, sheep, shepherds, prev_sheep_move, model, present, movi
         sheep_move,
         shepherd_move,
         sheep_work(N),
-        shepherd_work(N, M),
+        shepherd_work(N),
+        view_work(N, M),
     )
     return sheep1, shepherds1, sheep_move, shepherd_move
 
@@ -630,7 +645,8 @@ def run_trial(
     failed, fault_step, remove = faults
     move, shepherd_move, speeds = np.zeros((N, 2)), np.empty((M, 2)), np.empty(M)
     exact = np.empty((0, 0, 2))
-    sheep_scratch, shepherd_scratch = sheep_work(N), shepherd_work(N, M)
+    sheep_scratch, shepherd_scratch, views = sheep_work(N), shepherd_work(N), view_work(N, M)
+    given_prev, swapped = prev_move, False
     steps, inside = first, 0
     while steps < stop:
         if steps == fault_step:
@@ -652,6 +668,7 @@ def run_trial(
             shepherd_move,
             sheep_scratch,
             shepherd_scratch,
+            views,
         )
         steps += 1
         for k in range(M):
@@ -661,10 +678,12 @@ def run_trial(
         if record:
             sheep_path[steps] = sheep
             shepherd_path[steps] = shepherds
-        prev_move[:] = move
+        prev_move, move, swapped = move, prev_move, not swapped
         inside = count_in_goal(sheep, model)
         if inside == N:
             break
+    if swapped:  # u(steps - 1) is in the local buffer: hand it back for the next call
+        given_prev[:] = prev_move
     return inside == N, steps, travelled, inside
 
 

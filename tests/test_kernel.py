@@ -258,6 +258,20 @@ def test_whole_trials_with_faults_and_noise_are_bit_identical(algorithm, params)
     np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
 
 
+@pytest.mark.parametrize(
+    "N, steps", [(10, 300), (1000, 3)], ids=["N=10 whole trial", "N=1000 first steps"]
+)
+def test_flock_sizes_from_10_to_1000_are_bit_identical(N, steps):
+    params = Params(N=N, max_steps=steps, fault_count=3, fault_step=1, noise_sigma=1.0)
+    trial = ("proposed", 5, "surrounding", 4, params)
+    ref = simulate(*trial, record=True, backend="reference")
+    fast = simulate(*trial, record=True, backend="fast")
+    assert (fast.success, fast.steps, fast.path_length) == (ref.success, ref.steps, ref.path_length)
+    assert fast.trajectory.sheep.shape == (fast.steps + 1, N, 2)
+    np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
+    np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
+
+
 def test_success_and_counts_at_the_end():
     """A flock that starts inside the goal succeeds after the first step."""
     params = Params(N=10, sheep_radius=2.0, goal=(0.0, 0.0), max_steps=50)
