@@ -11,6 +11,18 @@ defaults:
 
 M: 5
 n_seeds: 100
+# Robustness studies (ours; the paper's model at these values): faults.count shepherds,
+# drawn from the seed, fail at step faults.step (freeze: stand still but still repel and
+# are seen; remove: leave the world). only_below_M: a sweep's jobs with count >= M are
+# skipped with a note instead of refused. noise.sigma: std. dev. per coordinate of
+# the error in every position a shepherd observes.
+faults:
+  count: 0
+  step: 100
+  mode: freeze
+  only_below_M: false
+noise:
+  sigma: 0.0
 seed_offset: 0
 results_dir: results
 force: false

@@ -14,13 +14,21 @@ from omegaconf import OmegaConf
 
 from pipeline.trials import TrialSpec
 from shepherding import Params
-from shepherding.choices import check_trial
+from shepherding.choices import check_fault_count, check_trial
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 GROUPS = ("algo", "pattern", "executor", "sheep", "shepherd", "world", "experiment")
 PARAM_GROUPS = ("sheep", "shepherd", "world")
 TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force")
 PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
+# The robustness settings (config key -> Params field) and the sweep switch beside them.
+ROBUSTNESS = {
+    "faults.count": "fault_count",
+    "faults.step": "fault_step",
+    "faults.mode": "fault_mode",
+    "noise.sigma": "noise_sigma",
+}
+ONLY_BELOW_M = "faults.only_below_M"
 
 
 def group_options(group: str) -> list[str]:
@@ -35,7 +43,25 @@ def params_from_cfg(cfg) -> Params:
             _check_param_name(group, name)
             values[name] = tuple(value) if isinstance(value, list) else value
     values["alpha"] = cfg.algo.alpha
-    return Params(**values)
+    for key, field in ROBUSTNESS.items():
+        values[field] = OmegaConf.select(cfg, key)
+    return _named(Params, **values)
+
+
+def skip_note(cfg) -> str | None:
+    """Why a job runs no trial, or None: with faults.only_below_M, a job whose
+    faults.count is not below M (a sweep over k = 0..M-1 for several M is a cartesian
+    product, so its jobs with k >= M are skipped, not refused)."""
+    k, M = OmegaConf.select(cfg, "faults.count"), cfg.M
+    if OmegaConf.select(cfg, ONLY_BELOW_M) and k >= M:
+        return f"algo={cfg.algo.name} M={M} faults.count={k}: skipped ({ONLY_BELOW_M} keeps k < M)"
+    return None
+
+
+def robustness_label(params: Params) -> list[str]:
+    """The robustness settings that differ from the plain model, as config overrides."""
+    identity = params.identity()
+    return [f"{key}={identity[field]}" for key, field in ROBUSTNESS.items() if field in identity]
 
 
 def trial_specs(cfg) -> list[TrialSpec]:
@@ -45,6 +71,7 @@ def trial_specs(cfg) -> list[TrialSpec]:
     _check_count("n_seeds", cfg.n_seeds, 1)
     _check_count("seed_offset", cfg.seed_offset, 0)
     params = params_from_cfg(cfg)
+    _check_faults(params.fault_count, M)
     patterns = list(cfg.pattern.names)
     for pattern in patterns:
         check_trial(pattern=pattern)
@@ -64,6 +91,11 @@ def preflight(argv: list[str]) -> None:
     for key, values in overrides.items():
         for value in values:
             _check_value(key, value)
+    defaults = OmegaConf.load(CONF_DIR / "config.yaml")
+    if not any(overrides.get(ONLY_BELOW_M, [OmegaConf.select(defaults, ONLY_BELOW_M)])):
+        for k in overrides.get("faults.count", [defaults.faults.count]):
+            for M in overrides.get("M", [defaults.M]):
+                _check_faults(k, M)
 
 
 def _preset_values(names) -> dict:
@@ -116,12 +148,43 @@ def _check_value(key: str, value) -> None:
     elif group in PARAM_GROUPS or key == "algo.alpha":
         _check_param_name(group, name)
         Params(**{name: tuple(value) if isinstance(value, list) else value})
+    elif key in ROBUSTNESS:
+        _named(Params, **{ROBUSTNESS[key]: value})
+    elif key == ONLY_BELOW_M and not isinstance(value, bool):
+        raise ValueError(f"{key}={value!r} is not allowed: use true or false")
+    elif group in ("faults", "noise") and key != ONLY_BELOW_M:
+        allowed = ", ".join(k for k in (*ROBUSTNESS, ONLY_BELOW_M) if k.startswith(group))
+        raise ValueError(f"{key!r} is not a setting: {group} has {allowed}")
     elif key == "algo.name":
         check_trial(algorithm=value)
     elif group == "executor" and name in ("n_jobs", "batch_size", "n_workers"):
         _check_count(key, value, 1)
     elif key == "executor.timeout" and not (isinstance(value, int | float) and value > 0):
         raise ValueError(f"executor.timeout={value!r} is not allowed: need seconds > 0")
+
+
+def _named(make, **values):
+    """make(**values), with a ValueError naming a robustness field by its config key
+    (fault_count=6 -> faults.count=6)."""
+    try:
+        return make(**values)
+    except ValueError as err:
+        raise ValueError(_config_names(str(err))) from None
+
+
+def _config_names(message: str) -> str:
+    for key, field in ROBUSTNESS.items():
+        if message.startswith(f"{field}="):
+            return key + message[len(field) :]
+    return message
+
+
+def _check_faults(k, M) -> None:
+    """faults.count at most M (k = M: every shepherd fails)."""
+    try:
+        check_fault_count(k, M)
+    except ValueError as err:
+        raise ValueError(_config_names(str(err))) from None
 
 
 def _check_choice(group: str, value) -> None:

@@ -21,12 +21,16 @@ from tqdm import tqdm
 
 import shepherding
 from pipeline import store
-from pipeline.config import preflight, trial_specs
+from pipeline.config import preflight, robustness_label, skip_note, trial_specs
 from pipeline.executors import run_dask, run_local
 
 
 def run_job(cfg) -> dict:
     """Run the missing trials of one job; returns counts {total, ran, stored, damaged}."""
+    note = skip_note(cfg)
+    if note is not None:
+        print(note)
+        return {"total": 0, "ran": 0, "stored": 0, "damaged": 0}
     specs = trial_specs(cfg)
     results_dir = Path(cfg.results_dir)
     store.remove_temporaries(results_dir)
@@ -42,7 +46,7 @@ def run_job(cfg) -> dict:
     for path in damaged:
         print(f"damaged trial file {path}: recomputing", file=sys.stderr)
     todo = [s for s in specs if cfg.force or s.key not in stored]
-    label = f"{cfg.algo.name} M={cfg.M}"
+    label = " ".join([f"{cfg.algo.name} M={cfg.M}", *robustness_label(specs[0].params)])
     results = _execute(todo, cfg.executor)
     with tqdm(total=len(todo), desc=label, unit="trial", file=sys.stderr, disable=not todo) as bar:
         written = {pattern: [] for pattern in folders}

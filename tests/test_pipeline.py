@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -119,6 +120,13 @@ def test_kill_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
         (["sheep.r=-2"], "r=-2"),
         (["world.max_steps=0"], "max_steps=0"),
         (["+experiment=nope"], "experiment='nope'"),
+        (["-m", "M=5", "faults.count=0,1,6"], "faults.count=6 is not allowed with M=5"),
+        (["M=2", "faults.count=3"], "faults.count=3 is not allowed with M=2"),
+        (["-m", "+experiment=resilience", "faults.only_below_M=false"], "with M=5"),
+        (["faults.step=-1"], "faults.step=-1"),
+        (["faults.mode=melt"], "faults.mode='melt'"),
+        (["-m", "noise.sigma=0,-0.5"], "noise.sigma=-0.5"),
+        (["faults.steps=3"], "faults.steps"),
     ],
 )
 def test_bad_input_gives_one_line_error_before_any_trial(tmp_path, args, named):
@@ -127,3 +135,45 @@ def test_bad_input_gives_one_line_error_before_any_trial(tmp_path, args, named):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and named in lines[0], proc.stderr
     assert not store.trials_root(tmp_path).exists()
+
+
+ROBUST = ["algo=fat", "M=2", "pattern=top_right", *SMALL]
+
+
+def test_robustness_settings_are_stored_and_defaults_find_plain_trials(sweep, tmp_path):
+    results = tmp_path / "results"
+    shutil.copytree(sweep, results)
+    plain = table(results)
+    proc = run_cli(results, *ROBUST, "faults.count=0", "faults.mode=remove", "noise.sigma=0")
+    assert ran_counts(proc.stdout) == [0]  # the plain model: already stored
+    proc = run_cli(
+        results, "-m", *ROBUST, "faults.count=1,2", "faults.mode=freeze,remove", "faults.step=20"
+    )
+    assert ran_counts(proc.stdout) == [2, 2, 2, 2]
+    assert "fat M=2 faults.count=1 faults.step=20 faults.mode=remove:" in proc.stdout
+    proc = run_cli(results, "-m", *ROBUST, "noise.sigma=0,1.5")
+    assert ran_counts(proc.stdout) == [0, 2]
+    df = table(results)
+    new = df[~df["trial_key"].isin(plain["trial_key"])]
+    assert len(new) == 10 and len(df) == len(plain) + 10
+    assert sorted(new["fault_count"].tolist()) == [0, 0] + [1] * 4 + [2] * 4
+    assert set(new.loc[new.fault_count > 0, "fault_step"]) == {20}
+    assert set(new.loc[new.fault_count == 0, "noise_sigma"]) == {1.5}
+    assert set(plain["fault_mode"]) == {"freeze"} and set(plain["noise_sigma"]) == {0.0}
+
+
+def test_only_below_m_skips_jobs_with_a_note(tmp_path):
+    proc = run_cli(
+        tmp_path,
+        "-m",
+        "algo=fat",
+        "M=1,2",
+        "faults.count=1,2",
+        "faults.only_below_M=true",
+        "pattern=top_right",
+        *SMALL,
+    )
+    assert ran_counts(proc.stdout) == [2]  # only M=2 k=1 runs
+    notes = [line for line in proc.stdout.splitlines() if "skipped" in line]
+    assert len(notes) == 3 and "algo=fat M=1 faults.count=1: skipped" in notes[0]
+    assert "faults.only_below_M keeps k < M" in notes[0]
