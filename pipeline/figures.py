@@ -277,3 +277,70 @@ def ablation(summary: pd.DataFrame, path: Path, M: int, note: str) -> None:
             ax.set_title(f"{PLACEMENTS[pattern]}: {label}{blank}", fontsize=11)
     fig.suptitle(f"Ablation of the proposed rule, M = {M}\n{note}", fontsize=11)
     _save(fig, path)
+
+
+M_LINESTYLES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
+M_MARKERS = ("o", "s", "^", "D", "v", "P")
+STUDY_METRICS = METRICS[:2]  # success rate and completion time
+
+
+def _study_style(algo: str, i: int, M: int) -> dict:
+    """Colour by algorithm, line style and marker by the i-th M shown."""
+    return {
+        "color": COLOURS[algo],
+        "linestyle": M_LINESTYLES[i % len(M_LINESTYLES)],
+        "marker": M_MARKERS[i % len(M_MARKERS)],
+        "markersize": 4,
+        "linewidth": 1.6,
+        "label": f"{LABELS[algo]}, M = {M}",
+    }
+
+
+@_styled("whitegrid")
+def study(panels: dict, axis: str, xlabel: str, path: Path, title: str) -> None:
+    """A robustness study: rows = placements; per entry of ``panels`` (a heading, e.g.
+    resilience's fault mode, -> summary cells) success rate (Wilson band) and completion
+    time (bootstrap band, successful trials only) against ``axis``; one line per
+    algorithm and M."""
+    cells = pd.concat(panels.values())
+    patterns = _present(cells["pattern"], PATTERNS)
+    algos = _present(cells["algo"], ALGORITHMS)
+    Ms = sorted(cells["M"].unique())
+    ncols = 2 * len(panels)
+    fig, axes = _figure(len(patterns), ncols, (5.2 * ncols, 3.4 * len(patterns) + 1.2))
+    handles = []
+    for p, pattern in enumerate(patterns):
+        for c, (heading, rows) in enumerate(panels.items()):
+            rows = rows[rows["pattern"] == pattern]
+            for m, (column, band, name, ylabel) in enumerate(STUDY_METRICS):
+                ax = axes[p, 2 * c + m]
+                for algo in algos:
+                    for i, M in enumerate(Ms):
+                        line = rows[(rows["algo"] == algo) & (rows["M"] == M)].sort_values(axis)
+                        if line.empty:
+                            continue
+                        style = _study_style(algo, i, M)
+                        ax.plot(line[axis], line[column], **style)
+                        ax.fill_between(
+                            line[axis],
+                            line[f"{band}_lo"],
+                            line[f"{band}_hi"],
+                            color=COLOURS[algo],
+                            alpha=0.12,
+                            linewidth=0,
+                        )
+                        if p == c == m == 0:
+                            handles.append(Line2D([], [], **style))
+                ax.set_title(f"{PLACEMENTS[pattern]}: {name}{heading}", fontsize=11)
+                ax.set_ylabel(ylabel, fontsize=9)
+                ax.set_xlabel(xlabel if p == len(patterns) - 1 else "")
+                ax.set_xticks(sorted(cells[axis].unique()))
+                if column == "success_rate":
+                    ax.set_ylim(-0.03, 1.03)
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6))
+    fig.suptitle(
+        f"{title}. Bands: 95% Wilson interval (success rate), 95% percentile bootstrap of "
+        "the mean over successful trials (time).",
+        fontsize=11,
+    )
+    _save(fig, path)

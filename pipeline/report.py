@@ -9,7 +9,9 @@ algo / pattern / M filter the stored trials (default: all); a comma gives a list
 fig1_M: the M of Fig. 1 (default: the largest stored M <= 5). ablation_M: the M of the
 ablation heatmaps (default: the M whose proposed trials span most alpha x d4 pairs).
 Writes summary.csv, summary.md, paired.csv, fig2_performance.png, fig1_trajectories.png
-and, when the proposed trials vary both alpha and d4, ablation.png into out_dir.
+and, when the proposed trials vary both alpha and d4, ablation.png into out_dir; and the
+robustness studies' resilience.png, noise.png and flock_size.png when the trials vary
+the number of failing shepherds, the sensing noise or the flock size.
 """
 
 from __future__ import annotations

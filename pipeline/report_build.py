@@ -18,6 +18,7 @@ from pipeline.report_select import (
     figure_setting,
     quickest,
 )
+from pipeline.report_studies import studies
 from pipeline.report_tables import PROPOSED, ordered, paired, summarise, varying_params
 from pipeline.report_trajectories import replay
 from pipeline.store import trials_root
@@ -48,6 +49,7 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         f"- `fig2_performance.png`: {note}.\n",
         _fig1(trials, shown, options.fig1_M, out, progress),
         _ablation(summary, trials, setting, options.ablation_M, out, progress),
+        *studies(summary, trials, setting, out, progress),
     ]
     info = {
         "root": trials_root(options.results_dir),

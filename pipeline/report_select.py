@@ -92,8 +92,12 @@ def departures(shown: pd.DataFrame, skip: tuple[str, ...] = ()) -> str:
         rows = shown[shown["algo"] == PROPOSED] if column == "alpha" else shown
         values = sorted(rows[column].unique()) if column not in skip else []
         if any(v != PAPER[column] for v in values):
-            parts.append(f"{column}={'/'.join(f'{v:g}' for v in values)}")
+            parts.append(f"{column}={'/'.join(_text(v) for v in values)}")
     return "differs from the paper's in " + ", ".join(parts) if parts else "the paper's values"
+
+
+def _text(value) -> str:
+    return value if isinstance(value, str) else f"{value:g}"
 
 
 def _preferred(values: pd.Series, prefer):

@@ -176,6 +176,13 @@ def test_full_build_writes_every_file_and_progress(built):
         assert (out / name).stat().st_size > 0, name
     assert not (out / "ablation.png").exists()
     assert "ablation.png`: not made" in (out / "summary.md").read_text()
+    for name, axis in [
+        ("resilience", "fault_count"),
+        ("noise", "noise_sigma"),
+        ("flock_size", "N"),
+    ]:
+        assert not (out / f"{name}.png").exists()
+        assert f"{name}.png`: not made: no trials vary {axis}" in (out / "summary.md").read_text()
     assert "report: read 18 stored trials" in proc.stderr and "fig2_performance" in proc.stderr
     assert "Damaged trial files skipped: **0**" in (out / "summary.md").read_text()
 
@@ -318,3 +325,53 @@ def test_model_versions_are_never_pooled(tmp_path, capsys):
     assert list(summary["model_version"]) == [MODEL_VERSION - 1, MODEL_VERSION]
     assert list(summary["n_trials"]) == [1, 1] and list(summary["steps_mean"]) == [100, 101]
     assert summary["steps_lo"].isna().all()  # one success: mean shown, no interval
+
+
+def test_robustness_studies_get_a_figure_and_summary_rows_each(tmp_path, capsys):
+    """Plain trials, and from them k = 1, 2 failing (both modes), sigma = 1, N = 25."""
+    results = tmp_path / "results"
+    settings = [{}, {"noise_sigma": 1.0}, {"N": 25}] + [
+        {"fault_count": k, "fault_mode": m} for k in (1, 2) for m in ("freeze", "remove")
+    ]
+    for algo in ("proposed", "fat"):
+        for i, changes in enumerate(settings):
+            for seed in range(2):
+                row = synthetic_row(
+                    algo, "top_right", 3, seed, seed == 0, 100 + 10 * i + seed, 10.0, **changes
+                )
+                store.write_trial(results, row)
+    out = tmp_path / "out"
+    err = build(results, out, capsys=capsys)
+    for name in ("resilience", "noise", "flock_size"):
+        assert (out / f"{name}.png").stat().st_size > 0, name
+        assert f"drawing {name}.png" in err
+    summary = pd.read_csv(out / "summary.csv")
+    assert {"fault_count", "fault_mode", "noise_sigma", "N"} <= set(summary.columns)
+    assert len(summary) == 2 * len(settings)
+    c = cell(summary, algo="fat", fault_count=2, fault_mode="remove")
+    assert (c.n_trials, c.n_success, c.steps_mean, c.noise_sigma, c.N) == (2, 1, 160, 0, 50)
+    c = cell(summary, algo="proposed", noise_sigma=1.0)
+    assert (c.fault_count, c.fault_mode, c.steps_mean) == (0, "freeze", 110)
+    text = (out / "summary.md").read_text()
+    assert "Shepherd failure: k of the M shepherds fail at step 100" in text
+    assert "k = 0, the plain model, starts every mode's line" in text
+    assert "fig2_performance.png`: model_version 1; parameters: the paper's values" in text
+    # the paired table matches seeds within each robustness setting
+    pairs = pd.read_csv(out / "paired.csv")
+    assert len(pairs) == len(settings) and (pairs["n_paired"] == 2).all()
+
+
+def test_resilience_with_one_mode_at_another_step(tmp_path, capsys):
+    results = tmp_path / "results"
+    for k in (0, 1, 2):
+        for seed in range(2):
+            changes = {"fault_count": k, "fault_step": 50}
+            row = synthetic_row("proposed", "surrounding", 3, seed, True, 100 + k, 9.0, **changes)
+            store.write_trial(results, row)
+    build(results, tmp_path / "out", capsys=capsys)
+    assert (tmp_path / "out" / "resilience.png").stat().st_size > 0
+    text = (tmp_path / "out" / "summary.md").read_text()
+    assert "k of the M shepherds fail at step 50; one line" in text
+    summary = pd.read_csv(tmp_path / "out" / "summary.csv")
+    assert list(summary["fault_count"]) == [0, 1, 2] and "fault_mode" not in summary
+    assert list(summary["fault_step"]) == [100, 50, 50]  # k = 0: the plain model's
