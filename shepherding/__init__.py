@@ -1,7 +1,9 @@
 """Communication-free shepherding with multiple steering agents (Li, Ogura, Wakamiya).
 
 A NumPy reference that follows the paper's equations (:func:`step`) and a compiled
-trial loop proven equal to it (:func:`simulate`, ``backend="fast"``).
+trial loop proven equal to it (:func:`simulate`, ``backend="fast"``). The robustness
+studies (failing shepherds, noisy sensing) are :class:`Params` fields, modelled in
+:mod:`shepherding.faults` and :mod:`shepherding.sensing`.
 """
 
 from shepherding.choices import ALGORITHMS, PATTERNS
