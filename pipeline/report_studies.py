@@ -61,11 +61,19 @@ def _study(study: Study, summary, trials, setting, out: Path, progress) -> str:
         shown = shown[(shown["fault_count"] == 0) | (shown["fault_step"] == step)]
         title += f" at step {step}"
         shared = " (k = 0, the plain model, starts every mode's line)"
+    panels = {label: _varying_lines(part, study.axis) for label, part in panels.items()}
     note = f"model_version {shown['model_version'].max()}; other parameters: " + departures(
         shown, skip=free
     )
     figures.study(panels, study.axis, study.xlabel, target, f"{title}\n{note}")
     return f"- `{study.file}`: {title}; one line per algorithm and M{shared}; {note}.\n"
+
+
+def _varying_lines(cells: pd.DataFrame, axis: str) -> pd.DataFrame:
+    """Only the (algorithm, M) lines that the study varies: e.g. the paper sweep's k = 0
+    trials of every other algorithm and M are not a line of the resilience figure."""
+    spread = cells.groupby(["algo", "M"])[axis].transform("nunique")
+    return cells[spread >= 2]
 
 
 def _fault_panels(cells: pd.DataFrame, shown: pd.DataFrame) -> tuple[int, dict]:
