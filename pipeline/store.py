@@ -134,11 +134,12 @@ def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]
     ]
     fresh = cached.loc[np.array(unchanged, dtype=bool)]
     known = set(fresh["_file"])
-    new_rows, damaged = [], []
+    new_tables, damaged = [], []
     for name in sorted(set(listing) - known):
         path = folder / name
         try:
-            table = upgrade(pq.ParquetFile(path, page_checksum_verification=True).read())
+            parquet = pq.ParquetFile(path, page_checksum_verification=True)
+            table = upgrade(parquet.read(use_threads=False))
             if table.schema != FILE_SCHEMA:
                 raise ValueError("not this store's schema")
             if table.num_rows != 1 or table["trial_key"][0].as_py() != path.stem:
@@ -146,10 +147,13 @@ def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]
         except (OSError, ValueError, pa.ArrowException):
             damaged.append(path)
             continue
-        row = table.to_pandas()
-        row["_file"], row["_size"] = name, listing[name].st_size
-        row["_mtime_ns"] = listing[name].st_mtime_ns
-        new_rows.append(row)
+        stat = listing[name]
+        new_tables.append(
+            table.append_column("_file", pa.array([name]))
+            .append_column("_size", pa.array([stat.st_size], pa.int64()))
+            .append_column("_mtime_ns", pa.array([stat.st_mtime_ns], pa.int64()))
+        )
+    new_rows = [pa.concat_tables(new_tables).to_pandas()] if new_tables else []
     rows = pd.concat([fresh, *new_rows], ignore_index=True) if new_rows else fresh
     if new_rows or len(fresh) != len(cached):
         write_cache(results_dir, folder, rows)
