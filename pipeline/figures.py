@@ -271,7 +271,7 @@ def ablation(summary: pd.DataFrame, path: Path, M: int, note: str) -> None:
                 linecolor="white",
             )
             ax.invert_yaxis()
-            ax.set_xlabel("alpha (closeness weight in Eq. 2)")
+            ax.set_xlabel("alpha (closeness weight in Eq. 3)")
             ax.set_ylabel("d4 (shepherd repulsion gain)")
             blank = " (blank: no success)" if column == "steps_mean" else ""
             ax.set_title(f"{PLACEMENTS[pattern]}: {label}{blank}", fontsize=11)

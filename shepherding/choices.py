@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numbers
 
-# proposed: Eq. (2) with alpha; fat: alpha = 0; fat_occ: FAT with occluded v_k2;
+# proposed: Eq. (3) with alpha; fat: alpha = 0; fat_occ: FAT with occluded v_k2;
 # ots: Strombom's switching as the paper prints it; ots_strombom: with Strombom's
 # (2014) collecting point behind the farthest sheep (our addition, not the paper's).
 ALGORITHMS = ("proposed", "fat", "fat_occ", "ots", "ots_strombom")

@@ -33,7 +33,7 @@ class Params:
     Sheep: ``N`` sheep start uniformly over the disc of radius ``sheep_radius`` at the
     origin and move by ``c1 u1 + c2 u2 + c3 u3 + c4 u4`` (Eq. 1) seeing within ``r``.
     Shepherds move by ``d1 v1 + d2 v2 + d3 v3 + d4 v4`` seeing within ``r_shepherd`` (r').
-    ``alpha`` weights closeness in the target rule (Eq. 2); ``theta`` is FAT-OCC's
+    ``alpha`` weights closeness in the target rule (Eq. 3); ``theta`` is FAT-OCC's
     occlusion angle; ``ots_radius`` / ``ots_offset`` are OTS's R^ots and d^ots.
     ``alignment_sign`` is the sign in front of the alignment mean (the paper prints -1).
     ``r_floor`` is the modified psi's floor radius. Placement geometry (not given by the

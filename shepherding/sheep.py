@@ -1,4 +1,4 @@
-"""Sheep movement, the paper's Eq. (1): p_i(t+1) = p_i(t) + sum_m c_m u_im(t).
+"""Sheep movement, Section 2: p_i(t+1) = p_i(t) + sum_m c_m u_im(t), forces of Eq. (1).
 
 Each term takes the pairwise offsets and recognition masks, so the four read like
 the paper. Shapes: sheep [N, 2], shepherds [M, 2].

@@ -1,6 +1,6 @@
 """Shepherd movement, Section 3: q_k(t+1) = q_k(t) + sum_m d_m v_km(t).
 
-The algorithms differ only in the target xi_k (Eq. 2, or OTS's collecting point) and,
+The algorithms differ only in the target xi_k (Eq. 3, or OTS's collecting point) and,
 for FAT-OCC, in which sheep v_k2 averages over. Shapes: sheep [N, 2], shepherds [M, 2].
 Each shepherd computes from its own view of the world (:mod:`shepherding.sensing`):
 sheep [M, N, 2] and shepherds [M, M, 2], row k what shepherd k observes; functions that
@@ -27,7 +27,7 @@ def own_positions(shepherds: np.ndarray) -> np.ndarray:
 def nearer_target(
     sheep: np.ndarray, shepherds: np.ndarray, seen: np.ndarray, alpha: float, goal: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """xi_k = argmax_{j in N'_k} (|p_j - x_g| - alpha |p_j - q_k|), Eq. (2).
+    """xi_k = argmax_{j in N'_k} (|p_j - x_g| - alpha |p_j - q_k|), Eq. (3).
 
     sheep: [N, 2] or each shepherd's view [M, N, 2]; shepherds [M, 2]: where each sees
     itself. Lowest index on ties. Returns (targets [M, 2], has_target [M]); a shepherd
@@ -82,7 +82,7 @@ def chase(targets: np.ndarray, has_target: np.ndarray, shepherds: np.ndarray) ->
 
 
 def keep_distance(offsets: np.ndarray, seen: np.ndarray, r_floor: float) -> np.ndarray:
-    """v_k2 = -mean_{j in N'_k} psi(p_j - q_k), Eq. (3)."""
+    """v_k2 = -mean_{j in N'_k} psi(p_j - q_k), Eq. (4)."""
     return -masked_mean(psi(offsets, r_floor), seen)
 
 
