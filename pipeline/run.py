@@ -33,13 +33,13 @@ def run_job(cfg) -> dict:
         return {"total": 0, "ran": 0, "stored": 0, "damaged": 0}
     specs = trial_specs(cfg)
     results_dir = Path(cfg.results_dir)
-    store.remove_temporaries(results_dir)
     folders = {
         p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
         for p in dict.fromkeys(s.pattern for s in specs)
     }
     stored, damaged = set(), []
     for folder in folders.values():
+        store.remove_temporaries(folder)
         rows, bad = store.load_partition(results_dir, folder)
         stored |= set(rows["trial_key"])
         damaged += bad

@@ -77,9 +77,10 @@ def write_trial(results_dir, row: dict) -> Path:
     return final
 
 
-def remove_temporaries(results_dir) -> None:
-    """Delete half-written files left by an interrupted run (never a finished trial)."""
-    for temp in trials_root(results_dir).rglob(f"{TEMP_PREFIX}*"):
+def remove_temporaries(folder: Path) -> None:
+    """Delete half-written files an interrupted run left in ``folder`` (never a finished
+    trial)."""
+    for temp in folder.glob(f"{TEMP_PREFIX}*"):
         temp.unlink(missing_ok=True)
 
 

@@ -13,8 +13,6 @@ import time
 
 from shepherding import MODEL_VERSION, Params, simulate
 
-PARTITION_KEYS = ("algo", "pattern", "M")
-
 
 @dataclasses.dataclass(frozen=True)
 class TrialSpec:
