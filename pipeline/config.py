@@ -12,7 +12,7 @@ from pathlib import Path
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
-from pipeline.trials import TrialSpec
+from pipeline.trial_rows import TrialSpec
 from shepherding import Params
 from shepherding.choices import check_fault_count, check_trial
 

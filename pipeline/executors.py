@@ -9,7 +9,7 @@ from collections.abc import Iterator
 
 import joblib
 
-from pipeline.trials import TrialSpec, run_batch
+from pipeline.trial_rows import TrialSpec, trial_rows
 
 
 def batches(specs: list[TrialSpec], batch_size: int, workers: int) -> list[list[TrialSpec]]:
@@ -30,7 +30,7 @@ def run_local(specs: list[TrialSpec], n_jobs: int, batch_size: int) -> Iterator[
     chunks = batches(specs, batch_size, n_jobs)
     with joblib.parallel_config(backend="loky"):
         yield from joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
-            joblib.delayed(run_batch)(chunk) for chunk in chunks
+            joblib.delayed(trial_rows)(chunk) for chunk in chunks
         )
 
 
@@ -43,7 +43,7 @@ def run_dask(
     lost tasks are rescheduled by dask; finished batches are yielded as they arrive."""
     client = dask_client(address, n_workers, timeout)
     workers = max(1, len(client.scheduler_info()["workers"]))
-    futures = client.map(run_batch, batches(specs, batch_size, workers), pure=False)
+    futures = client.map(trial_rows, batches(specs, batch_size, workers), pure=False)
     return _as_completed(futures)
 
 

@@ -10,7 +10,8 @@ from shepherding.choices import ALGORITHMS, PATTERNS
 from shepherding.params import MODEL_VERSION, Params
 from shepherding.placement import initial_state
 from shepherding.reference import step
-from shepherding.trial import SimulationResult, Trajectory, simulate
+from shepherding.results import SimulationResult, Trajectory
+from shepherding.simulation import simulate
 
 __version__ = "0.1.0"
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from shepherding.params import Params
-from shepherding.placement import FAULT_STREAM, stream
+from shepherding.streams import FAULT_STREAM, stream
 
 
 def failing_shepherds(seed: int, M: int, params: Params) -> np.ndarray:

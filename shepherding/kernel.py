@@ -8,7 +8,7 @@ without fastmath or threads, so a trial is bit-for-bit repeatable.
 
 Layout: :func:`sheep_moves`, :func:`shepherd_moves` (per shepherd: :func:`observe` its
 noisy view, :func:`_prepare` and :func:`_target`, FAT-OCC's :func:`occlusion_visible`),
-:func:`advance` (one synchronous step in place) and :func:`run_trial` (the loop over a
+:func:`advance` (one synchronous step in place) and :func:`run_steps` (the loop over a
 range of steps); :func:`simulate_fast` is what ``simulate`` calls. The robustness
 studies travel as masks (present [M]: in the world; moving [M]: not failed) and as
 blocks of observation noise drawn in NumPy (:mod:`shepherding.sensing`), so both back
@@ -28,7 +28,7 @@ from numba import njit
 
 from shepherding.choices import ALGORITHMS, check_trial
 from shepherding.params import Params
-from shepherding.trial import SimulationResult, Trajectory
+from shepherding.results import SimulationResult, Trajectory
 
 # Algorithm codes the kernel branches on.
 PROPOSED, FAT, FAT_OCC, OTS, OTS_STROMBOM = range(5)
@@ -611,7 +611,7 @@ def count_in_goal(sheep, model):
 
 
 @njit(cache=True, error_model="numpy")
-def run_trial(
+def run_steps(
     algorithm,
     sheep,
     shepherds,
@@ -768,7 +768,7 @@ def simulate_fast(
     while steps < params.max_steps and not success:
         block = np.empty((0, M, N + M, 2)) if noise is None else _noise(next(noise), (M, N + M, 2))
         stop = params.max_steps if noise is None else min(params.max_steps, steps + len(block))
-        success, steps, travelled, inside = run_trial(
+        success, steps, travelled, inside = run_steps(
             code,
             sheep,
             shepherds,

@@ -12,16 +12,7 @@ import numpy as np
 
 from shepherding.choices import check_trial
 from shepherding.params import Params
-
-# spawn_key slots of a trial's SeedSequence, one per independent random stream: the
-# flock, the shepherds' starts, which shepherds fail (shepherding.faults) and the
-# shepherds' observation noise (shepherding.sensing).
-SHEEP_STREAM, SHEPHERD_STREAM, FAULT_STREAM, NOISE_STREAM = 0, 1, 2, 3
-
-
-def stream(seed: int, slot: int) -> np.random.Generator:
-    """The trial's random stream number ``slot`` (independent of all others)."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(slot,)))
+from shepherding.streams import SHEEP_STREAM, SHEPHERD_STREAM, stream
 
 
 def uniform_disc(rng: np.random.Generator, n: int, radius: float) -> np.ndarray:

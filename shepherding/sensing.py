@@ -20,7 +20,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from shepherding.placement import NOISE_STREAM, stream
+from shepherding.streams import NOISE_STREAM, stream
 
 FIRST_BLOCK_STEPS = 32  # steps in the first block; each next one doubles
 MAX_BLOCK_VALUES = 1 << 19  # values per block at most (4 MiB of float64)

@@ -13,9 +13,9 @@ import pandas as pd
 import pytest
 
 from pipeline import store
-from pipeline.report import load, main, parse_args
-from pipeline.report_tables import DIFF_PATH, DIFF_STEPS
-from pipeline.trials import TrialSpec, param_columns, run_trial
+from pipeline.report.cli import load, main, parse_args
+from pipeline.report.tables import DIFF_PATH, DIFF_STEPS
+from pipeline.trial_rows import TrialSpec, param_columns, trial_row
 from shepherding import MODEL_VERSION, Params
 
 PROVENANCE = {"package_version": "test", "git_commit": None}
@@ -296,7 +296,7 @@ def real_store(tmp_path_factory) -> Path:
         for pattern in ("bottom_left", "surrounding"):
             for seed in range(2):
                 p = params if algo == "proposed" else params.replace(alpha=0.0)
-                row = run_trial(TrialSpec(algo, pattern, 3, seed, p))
+                row = trial_row(TrialSpec(algo, pattern, 3, seed, p))
                 store.write_trial(
                     results,
                     {**row, **PROVENANCE, "created_at": datetime.datetime.now(datetime.UTC)},

@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from shepherding import ALGORITHMS, Params, initial_state, sensing, simulate, step, trial
+from shepherding import ALGORITHMS, Params, initial_state, sensing, simulate, simulation, step
 from shepherding.faults import failing_shepherds, fault_masks
 from shepherding.kernel import simulate_fast
 from shepherding.shepherds import shepherd_moves
@@ -182,7 +182,7 @@ def test_zero_noise_is_bit_identical_to_no_noise(algorithm, monkeypatch):
     reference = simulate(algorithm, 3, "bottom_left", 1, SMALL, True, backend="reference")
     _same(reference, exact)
     # and sigma = 0 (or -0.0) is the plain Params: nothing is drawn
-    monkeypatch.setattr(trial, "noise_blocks", None)  # a draw would fail
+    monkeypatch.setattr(simulation, "noise_blocks", None)  # a draw would fail
     for sigma in (0.0, -0.0, 0):
         assert SMALL.replace(noise_sigma=sigma) == SMALL
         _same(
@@ -224,7 +224,7 @@ def test_noise_does_not_depend_on_block_sizes(monkeypatch):
 
 
 def test_noise_blocks_are_sigma_times_standard_normals_of_stream_3():
-    from shepherding.placement import NOISE_STREAM, stream
+    from shepherding.streams import NOISE_STREAM, stream
 
     first = next(sensing.noise_blocks(11, 6, 2, 2.5))
     assert first.shape == (sensing.FIRST_BLOCK_STEPS, 2, 8, 2)

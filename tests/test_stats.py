@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import bootstrap
 
-from pipeline.stats import bootstrap_mean_ci, rng_for, wilson_interval
+from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
 
 Z2 = 1.959963984540054**2  # z_{0.975}^2 = 3.841459
 

@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipeline import store
-from pipeline.trials import TrialSpec, params_from_columns, run_trial
+from pipeline.trial_rows import TrialSpec, params_from_columns, trial_row
 from shepherding import Params
 from shepherding.params import EXTENSION_DEFAULTS
 
@@ -52,7 +52,7 @@ def test_keys_tell_every_robustness_setting_apart():
 
 
 def _row(spec: TrialSpec) -> dict:
-    row = run_trial(spec)
+    row = trial_row(spec)
     return {**row, **PROVENANCE, "created_at": datetime.datetime.now(datetime.UTC)}
 
 

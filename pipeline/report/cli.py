@@ -124,7 +124,7 @@ def load(options: Options):
 
 def check_choices(options: Options, trials) -> None:
     """fig1_M must be a stored M; ablation_M an M whose proposed trials vary alpha and d4."""
-    from pipeline.report_select import (
+    from pipeline.report.select import (
         ABLATION_AXES,
         ablation_candidates,
         at_setting,
@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         options = parse_args(argv)
         trials, damaged = load(options)
         check_choices(options, trials)
-        from pipeline.report_build import build
+        from pipeline.report.build import build
 
         build(trials, damaged, options, progress)
     except ReportError as err:
@@ -169,7 +169,3 @@ def main(argv: list[str] | None = None) -> int:
         return err.code
     progress(f"done in {time.perf_counter() - start:.1f} s; wrote {options.out_dir}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -2,7 +2,7 @@
 of failing shepherds (``resilience.png``), the sensing noise (``noise.png``) and the flock
 size (``flock_size.png``), each drawn only when the stored trials vary its parameter.
 
-Each figure shows the figure setting (:mod:`pipeline.report_select`) in every parameter
+Each figure shows the figure setting (:mod:`pipeline.report.select`) in every parameter
 but its own axis (and, for resilience, the fault mode and step), so e.g. the noise figure is at
 k = 0 and N = 50 when those are stored. k = 0 is the plain model whatever the mode (its
 trials are stored with mode "freeze"), so it starts the line of every mode.
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline import figures
-from pipeline.report_select import at_setting, departures
+from pipeline.report import figures
+from pipeline.report.select import at_setting, departures
 
 
 @dataclass(frozen=True)

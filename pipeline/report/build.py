@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline import figures
-from pipeline.report_markdown import markdown_table, render
-from pipeline.report_select import (
+from pipeline.report import figures
+from pipeline.report.markdown import markdown_table, render
+from pipeline.report.select import (
     ABLATION_AXES,
     at_setting,
     choose_ablation_m,
@@ -18,9 +18,9 @@ from pipeline.report_select import (
     figure_setting,
     quickest,
 )
-from pipeline.report_studies import studies
-from pipeline.report_tables import PROPOSED, ordered, paired, summarise, varying_params
-from pipeline.report_trajectories import replay
+from pipeline.report.studies import studies
+from pipeline.report.tables import PROPOSED, ordered, paired, summarise, varying_params
+from pipeline.report.trajectories import replay
 from pipeline.store import trials_root
 from shepherding import ALGORITHMS, PATTERNS
 

@@ -56,7 +56,7 @@ def params_from_columns(row) -> Params:
     return Params(goal=(row["goal_x"], row["goal_y"]), **{n: row[n] for n in names})
 
 
-def run_trial(spec: TrialSpec) -> dict:
+def trial_row(spec: TrialSpec) -> dict:
     """Simulate one trial; its result and identity as one row (partition keys included)."""
     start = time.perf_counter()
     res = simulate(spec.algo, spec.M, spec.pattern, spec.seed, spec.params)
@@ -76,6 +76,6 @@ def run_trial(spec: TrialSpec) -> dict:
     }
 
 
-def run_batch(specs: list[TrialSpec]) -> list[dict]:
+def trial_rows(specs: list[TrialSpec]) -> list[dict]:
     """The rows of several trials, computed in order (one task for an executor)."""
-    return [run_trial(spec) for spec in specs]
+    return [trial_row(spec) for spec in specs]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.report_tables import PARAM_COLUMNS, PROPOSED, varying_params
+from pipeline.report.tables import PARAM_COLUMNS, PROPOSED, varying_params
 from shepherding import Params
 
 PAPER = Params().as_dict() | {"goal_x": Params().goal[0], "goal_y": Params().goal[1]}

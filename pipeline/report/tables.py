@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline.stats import bootstrap_mean_ci, rng_for, wilson_interval
-from pipeline.trials import param_columns
+from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
+from pipeline.trial_rows import param_columns
 from shepherding import ALGORITHMS, PATTERNS, Params
 
 PARAM_COLUMNS = tuple(param_columns(Params()))

@@ -6,8 +6,8 @@ import math
 
 import pandas as pd
 
-from pipeline.report_tables import DIFF_PATH, DIFF_STEPS
-from pipeline.stats import BASE_SEED, N_BOOT
+from pipeline.report.stats import BASE_SEED, N_BOOT
+from pipeline.report.tables import DIFF_PATH, DIFF_STEPS
 
 HEADERS = {
     DIFF_STEPS: "steps: baseline − proposed",

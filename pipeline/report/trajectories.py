@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from pipeline.trials import params_from_columns
+from pipeline.trial_rows import params_from_columns
 from shepherding import Params, Trajectory, simulate
 
 
