@@ -6,7 +6,8 @@ studies (failing shepherds, noisy sensing) are :class:`Params` fields, modelled 
 :mod:`shepherding.faults` and :mod:`shepherding.sensing`.
 """
 
-from shepherding.choices import ALGORITHMS, PATTERNS
+from shepherding.algorithms import ALGORITHMS, Algorithm
+from shepherding.choices import PATTERNS
 from shepherding.params import MODEL_VERSION, Params
 from shepherding.placement import initial_state
 from shepherding.reference import step
@@ -17,6 +18,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ALGORITHMS",
+    "Algorithm",
     "MODEL_VERSION",
     "PATTERNS",
     "Params",

@@ -1,23 +1,22 @@
-"""The algorithms and placements that exist, and the check of a trial's arguments."""
+"""The placements that exist, and the check of a trial's arguments (algorithms:
+:mod:`shepherding.algorithms`)."""
 
 from __future__ import annotations
 
 import numbers
 
-# proposed: Eq. (3) with alpha; fat: alpha = 0; fat_occ: FAT with occluded v_k2;
-# ots: Strombom's switching as the paper prints it; ots_strombom: with Strombom's
-# (2014) collecting point behind the farthest sheep (our addition, not the paper's).
-ALGORITHMS = ("proposed", "fat", "fat_occ", "ots", "ots_strombom")
+from shepherding.algorithms import lookup
+
 PATTERNS = ("bottom_left", "top_right", "surrounding")
 
 
 def check_trial(*, algorithm=None, pattern=None, M=None, seed=None, params=None) -> None:
     """Raise a one-line ValueError for an unknown name, M < 1, a negative seed, or (given
-    M and params) more failing shepherds than there are."""
-    if algorithm is not None and algorithm not in ALGORITHMS:
-        raise ValueError(
-            f"algorithm={algorithm!r} is not known: use one of {', '.join(ALGORITHMS)}"
-        )
+    M and params) more failing shepherds than there are. An algorithm is a name of
+    :data:`shepherding.ALGORITHMS`, a plug-in ``module:function@version`` or an
+    :class:`shepherding.algorithms.Algorithm`."""
+    if algorithm is not None:
+        lookup(algorithm)
     if pattern is not None and pattern not in PATTERNS:
         raise ValueError(f"pattern={pattern!r} is not known: use one of {', '.join(PATTERNS)}")
     if M is not None and not (_whole(M) and M >= 1):

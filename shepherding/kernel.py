@@ -15,8 +15,9 @@ blocks of observation noise drawn in NumPy (:mod:`shepherding.sensing`), so both
 ends add the very same numbers; without noise the kernel is handed no block at all.
 The per-shepherd helpers are inlined (``inline="always"``): at M = 10 the calls and
 their reference counting cost more than the work. Parameters travel as one float64
-array indexed by the constants below. Equation numbers are the paper's as typeset:
-(1) the sheep forces, (3) the target rule, (4) v_k2.
+array with a slot per name in MODEL_FIELDS; the algorithm as a small int array of its
+row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`), never as a name. Equation
+numbers are the paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
 """
 
 from __future__ import annotations
@@ -26,45 +27,61 @@ import math
 import numpy as np
 from numba import njit
 
-from shepherding.choices import ALGORITHMS, check_trial
+from shepherding.algorithms import TARGET_RULES, lookup
+from shepherding.choices import check_trial
 from shepherding.params import Params
 from shepherding.results import SimulationResult, Trajectory
 
-# Algorithm codes the kernel branches on.
-PROPOSED, FAT, FAT_OCC, OTS, OTS_STROMBOM = range(5)
-ALGORITHM_CODES = {
-    "proposed": PROPOSED,
-    "fat": FAT,
-    "fat_occ": FAT_OCC,
-    "ots": OTS,
-    "ots_strombom": OTS_STROMBOM,
-}
-if set(ALGORITHM_CODES) != set(ALGORITHMS):
-    raise ImportError("shepherding.kernel does not implement every algorithm in ALGORITHMS")
+# The model array pack_model makes: one slot per name, a Params field each (the goal
+# takes two). Every other Params field is read on the Python side only (PYTHON_ONLY).
+MODEL_FIELDS = (
+    "c1",
+    "c2",
+    "c3",
+    "c4",
+    "r",
+    "goal_x",
+    "goal_y",
+    "goal_radius",
+    "r_floor",
+    "d1",
+    "d2",
+    "d3",
+    "d4",
+    "r_shepherd",
+    "alpha",
+    "theta",
+    "ots_radius",
+    "ots_offset",
+    "alignment_sign",
+)
+# N is the sheep array's length; max_steps the loop's bound; the rest place the agents
+# (:mod:`shepherding.placement`) or become masks and noise blocks before the kernel runs.
+PYTHON_ONLY = (
+    "N",
+    "max_steps",
+    "sheep_radius",
+    "placement_distance",
+    "placement_spread",
+    "ring_jitter",
+    "fault_count",
+    "fault_step",
+    "fault_mode",
+    "noise_sigma",
+)
+_slot = MODEL_FIELDS.index
+C1, C2, C3, C4, R = _slot("c1"), _slot("c2"), _slot("c3"), _slot("c4"), _slot("r")
+GOAL_X, GOAL_Y, GOAL_RADIUS = _slot("goal_x"), _slot("goal_y"), _slot("goal_radius")
+R_FLOOR, R_SHEPHERD = _slot("r_floor"), _slot("r_shepherd")
+D1, D2, D3, D4 = _slot("d1"), _slot("d2"), _slot("d3"), _slot("d4")
+ALPHA, THETA, ALIGNMENT_SIGN = _slot("alpha"), _slot("theta"), _slot("alignment_sign")
+OTS_RADIUS, OTS_OFFSET = _slot("ots_radius"), _slot("ots_offset")
 
-# Slots of the model array made by pack_model (one Params field each; the goal takes two).
-(
-    C1,
-    C2,
-    C3,
-    C4,
-    R,
-    GOAL_X,
-    GOAL_Y,
-    GOAL_RADIUS,
-    R_FLOOR,
-    D1,
-    D2,
-    D3,
-    D4,
-    R_SHEPHERD,
-    ALPHA,
-    THETA,
-    OTS_RADIUS,
-    OTS_OFFSET,
-    ALIGNMENT_SIGN,
-) = range(19)
-MODEL_SIZE = 19
+# The rule array rule_codes makes from an Algorithm row, which the kernel branches on:
+# its target rule (a position in TARGET_RULES) and two flags.
+RULE_FIELDS = ("target", "weighted", "occluded_repulsion")
+TARGET, WEIGHTED, OCCLUDED = (RULE_FIELDS.index(f) for f in RULE_FIELDS)
+OTS, OTS_BEHIND = TARGET_RULES.index("ots"), TARGET_RULES.index("ots_behind")
 
 # Squared distances this far above r^2 are certainly outside the open disc of radius r,
 # so the exact test on sqrt(d2) is skipped for them (a shortcut, never a change of set).
@@ -75,22 +92,20 @@ _GAP_GUARD = 1e-9
 
 
 def pack_model(params: Params) -> np.ndarray:
-    """The model array [MODEL_SIZE] the kernel reads, from ``params`` (N and max_steps
-    travel separately: N is the sheep array's length)."""
-    model = np.empty(MODEL_SIZE)
-    model[C1], model[C2], model[C3], model[C4] = params.c1, params.c2, params.c3, params.c4
-    model[R] = params.r
-    model[GOAL_X], model[GOAL_Y] = params.goal
-    model[GOAL_RADIUS] = params.goal_radius
-    model[R_FLOOR] = params.r_floor
-    model[D1], model[D2], model[D3], model[D4] = params.d1, params.d2, params.d3, params.d4
-    model[R_SHEPHERD] = params.r_shepherd
-    model[ALPHA] = params.alpha
-    model[THETA] = params.theta
-    model[OTS_RADIUS] = params.ots_radius
-    model[OTS_OFFSET] = params.ots_offset
-    model[ALIGNMENT_SIGN] = params.alignment_sign
-    return model
+    """The model array [len(MODEL_FIELDS)] the kernel reads, from ``params``."""
+    values = params.as_dict()
+    values["goal_x"], values["goal_y"] = values.pop("goal")
+    return np.array([values[name] for name in MODEL_FIELDS], dtype=np.float64)
+
+
+def rule_codes(algorithm) -> np.ndarray:
+    """The rule array [len(RULE_FIELDS)] of an algorithm the fast path can run."""
+    row = lookup(algorithm)
+    if "fast" not in row.backends:
+        raise ValueError(f"algorithm {row.name} runs on the reference back end only")
+    codes = {name: int(getattr(row, name)) for name in RULE_FIELDS if name != "target"}
+    codes["target"] = TARGET_RULES.index(row.target)
+    return np.array([codes[name] for name in RULE_FIELDS], dtype=np.int64)
 
 
 # --------------------------------------------------------------------------- operators
@@ -301,11 +316,11 @@ def _ots_point(sheep, model, behind_farthest):
 
 
 @njit(cache=True, error_model="numpy")
-def _prepare(algorithm, sheep, model, to_goal):
+def _prepare(rule, sheep, model, to_goal):
     """What every shepherd sharing one view of the sheep needs for its target: OTS's
     point (returned), else |p_j - x_g| into to_goal [N] (and (0, 0) returned)."""
-    if algorithm == OTS or algorithm == OTS_STROMBOM:
-        return _ots_point(sheep, model, algorithm == OTS_STROMBOM)
+    if rule[TARGET] == OTS or rule[TARGET] == OTS_BEHIND:
+        return _ots_point(sheep, model, rule[TARGET] == OTS_BEHIND)
     gx, gy = model[GOAL_X], model[GOAL_Y]
     for j in range(sheep.shape[0]):
         dx, dy = sheep[j, 0] - gx, sheep[j, 1] - gy
@@ -314,7 +329,7 @@ def _prepare(algorithm, sheep, model, to_goal):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _target(algorithm, sheep, qx, qy, point, model, to_goal):
+def _target(rule, sheep, qx, qy, point, model, to_goal):
     """xi_k of the shepherd at (qx, qy): (x, y, has_target), given :func:`_prepare`'s
     point and to_goal for this view of the sheep.
 
@@ -322,9 +337,9 @@ def _target(algorithm, sheep, qx, qy, point, model, to_goal):
     Eq. (3), with alpha = 0 for FAT; lowest index on ties; no target if N'_k is empty.
     ots / ots_strombom: the one collecting or driving point.
     """
-    if algorithm == OTS or algorithm == OTS_STROMBOM:
+    if rule[TARGET] == OTS or rule[TARGET] == OTS_BEHIND:
         return point[0], point[1], True
-    alpha = model[ALPHA] if algorithm == PROPOSED else 0.0
+    alpha = model[ALPHA] if rule[WEIGHTED] else 0.0
     r_shepherd = model[R_SHEPHERD]
     best, best_score = -1, -math.inf
     for j in range(sheep.shape[0]):
@@ -482,15 +497,15 @@ def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _shepherd_move(algorithm, sheep, shepherds, k, present, point, model, work):
+def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work):
     """v_k = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 of shepherd k from a view (sheep,
     shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point."""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
-    tx, ty, has_target = _target(algorithm, sheep, qx, qy, point, model, work[0])
+    tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0])
     v1x, v1y = 0.0, 0.0
     if has_target:
         v1x, v1y = _phi(tx - qx, ty - qy)
-    v2x, v2y = _keep_distance(sheep, qx, qy, model, algorithm == FAT_OCC, work)
+    v2x, v2y = _keep_distance(sheep, qx, qy, model, rule[OCCLUDED] != 0, work)
     gx, gy = _phi(model[GOAL_X] - qx, model[GOAL_Y] - qy)
     v3x, v3y = -gx, -gy
     v4x, v4y = _spread_out(shepherds, k, present, model)
@@ -499,7 +514,7 @@ def _shepherd_move(algorithm, sheep, shepherds, k, present, point, model, work):
 
 
 @njit(cache=True, error_model="numpy")
-def shepherd_moves(algorithm, sheep, shepherds, present, moving, noise, model, move, work, views):
+def shepherd_moves(rule, sheep, shepherds, present, moving, noise, model, move, work, views):
     """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 (Section 3) into move [M, 2].
 
     v_k1 = phi(xi_k - q_k) (0 without a target), v_k2 Eq. (4), v_k3 = -phi(x_g - q_k),
@@ -511,12 +526,12 @@ def shepherd_moves(algorithm, sheep, shepherds, present, moving, noise, model, m
     """
     point = np.empty(2)
     if noise.shape[0] == 0:
-        point[0], point[1] = _prepare(algorithm, sheep, model, work[0])
+        point[0], point[1] = _prepare(rule, sheep, model, work[0])
         for k in range(shepherds.shape[0]):
             move[k, 0], move[k, 1] = 0.0, 0.0
             if moving[k]:
                 move[k, 0], move[k, 1] = _shepherd_move(
-                    algorithm, sheep, shepherds, k, present, point, model, work
+                    rule, sheep, shepherds, k, present, point, model, work
                 )
         return
     seen_sheep, seen_shepherds = views
@@ -524,9 +539,9 @@ def shepherd_moves(algorithm, sheep, shepherds, present, moving, noise, model, m
         move[k, 0], move[k, 1] = 0.0, 0.0
         if moving[k]:
             observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-            point[0], point[1] = _prepare(algorithm, seen_sheep, model, work[0])
+            point[0], point[1] = _prepare(rule, seen_sheep, model, work[0])
             move[k, 0], move[k, 1] = _shepherd_move(
-                algorithm, seen_sheep, seen_shepherds, k, present, point, model, work
+                rule, seen_sheep, seen_shepherds, k, present, point, model, work
             )
 
 
@@ -535,7 +550,7 @@ def shepherd_moves(algorithm, sheep, shepherds, present, moving, noise, model, m
 
 @njit(cache=True, error_model="numpy")
 def advance(
-    algorithm,
+    rule,
     sheep,
     shepherds,
     prev_sheep_move,
@@ -554,7 +569,7 @@ def advance(
     [M] and noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
     sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
     shepherd_moves(
-        algorithm,
+        rule,
         sheep,
         shepherds,
         present,
@@ -574,14 +589,14 @@ def advance(
 
 
 @njit(cache=True)
-def step_fast(algorithm, sheep, shepherds, prev_sheep_move, model, present, moving, noise):
+def step_fast(rule, sheep, shepherds, prev_sheep_move, model, present, moving, noise):
     """One step from copies of the state: (sheep(t+1), shepherds(t+1), u(t), v(t)),
-    like :func:`shepherding.step`. algorithm: a code from ALGORITHM_CODES."""
+    like :func:`shepherding.step`. rule: from :func:`rule_codes`."""
     N, M = sheep.shape[0], shepherds.shape[0]
     sheep1, shepherds1 = sheep.copy(), shepherds.copy()
     sheep_move, shepherd_move = np.empty((N, 2)), np.empty((M, 2))
     advance(
-        algorithm,
+        rule,
         sheep1,
         shepherds1,
         prev_sheep_move,
@@ -612,7 +627,7 @@ def count_in_goal(sheep, model):
 
 @njit(cache=True, error_model="numpy")
 def run_steps(
-    algorithm,
+    rule,
     sheep,
     shepherds,
     prev_move,
@@ -656,7 +671,7 @@ def run_steps(
                     present[k] = False
         step_noise = noise[steps - first] if noise.shape[0] > 0 else exact
         advance(
-            algorithm,
+            rule,
             sheep,
             shepherds,
             prev_move,
@@ -716,7 +731,7 @@ def step_fast_py(
     sheep, shepherds = _state(sheep, "sheep"), _state(shepherds, "shepherds")
     N, M = len(sheep), len(shepherds)
     return step_fast(
-        ALGORITHM_CODES[algorithm],
+        rule_codes(algorithm),
         sheep,
         shepherds,
         _state(prev_sheep_move, "prev_sheep_move", rows=len(sheep)),
@@ -763,7 +778,7 @@ def simulate_fast(
     sheep_path, shepherd_path = np.empty((rows, N, 2)), np.empty((rows, M, 2))
     sheep_path[0], shepherd_path[0] = sheep, shepherds
     prev_move, present, moving = np.zeros((N, 2)), _mask(None, M), _mask(None, M)
-    code, model = ALGORITHM_CODES[algorithm], pack_model(params)
+    code, model = rule_codes(algorithm), pack_model(params)
     steps, travelled, success, inside = 0, 0.0, False, 0
     while steps < params.max_steps and not success:
         block = np.empty((0, M, N + M, 2)) if noise is None else _noise(next(noise), (M, N + M, 2))

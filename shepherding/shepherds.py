@@ -1,7 +1,8 @@
 """Shepherd movement, Section 3: q_k(t+1) = q_k(t) + sum_m d_m v_km(t).
 
-The algorithms differ only in the target xi_k (Eq. 3, or OTS's collecting point) and,
-for FAT-OCC, in which sheep v_k2 averages over. Shapes: sheep [N, 2], shepherds [M, 2].
+The algorithms (:mod:`shepherding.algorithms`) differ only in the target xi_k (Eq. 3,
+OTS's collecting point or a plug-in rule) and in which sheep v_k2 averages over.
+Shapes: sheep [N, 2], shepherds [M, 2].
 Each shepherd computes from its own view of the world (:mod:`shepherding.sensing`):
 sheep [M, N, 2] and shepherds [M, M, 2], row k what shepherd k observes; functions that
 take views also take plain [N, 2] / [M, 2] arrays, meaning everyone sees the truth.
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from shepherding.algorithms import lookup
 from shepherding.operators import masked_mean, neighbours, phi, psi
 from shepherding.params import Params
 from shepherding.sensing import views
@@ -113,7 +115,7 @@ def spread_out(
 
 
 def shepherd_moves(
-    algorithm: str,
+    algorithm,
     sheep: np.ndarray,
     shepherds: np.ndarray,
     params: Params,
@@ -122,23 +124,30 @@ def shepherd_moves(
 ) -> np.ndarray:
     """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 for every shepherd; shape [M, 2].
 
-    Each computes from its own view (:func:`shepherding.sensing.views` of ``noise``,
-    [M, N + M, 2] or None for exact sensing); present [M]: shepherds in the world.
+    algorithm: a name or :class:`shepherding.algorithms.Algorithm`, whose target rule and
+    v_k2 variant are used. Each shepherd computes from its own view
+    (:func:`shepherding.sensing.views` of ``noise``, [M, N + M, 2] or None for exact
+    sensing); present [M]: shepherds in the world.
     """
+    rule = lookup(algorithm)
     goal = np.asarray(params.goal)
     sheep_seen, shepherds_seen = views(sheep, shepherds, noise)
     own = own_positions(shepherds_seen)
     offsets = sheep_seen - own[:, None, :]  # [k, j] = p_j - q_k as shepherd k sees it
     seen = neighbours(np.linalg.norm(offsets, axis=-1), params.r_shepherd)
-    if algorithm in ("ots", "ots_strombom"):
-        behind = algorithm == "ots_strombom"
+    if rule.target in ("ots", "ots_behind"):
+        behind = rule.target == "ots_behind"
         targets = np.array([ots_target(view, goal, params, behind) for view in sheep_seen])
         has_target = np.ones(len(own), bool)
+    elif rule.target == "plugin":
+        targets, has_target = plugin_targets(
+            rule, sheep_seen, shepherds_seen, seen, params, present
+        )
     else:
-        alpha = params.alpha if algorithm == "proposed" else 0.0
+        alpha = params.alpha if rule.weighted else 0.0
         targets, has_target = nearer_target(sheep_seen, own, seen, alpha, goal)
     repelled_by = seen
-    if algorithm == "fat_occ":
+    if rule.occluded_repulsion:
         repelled_by = np.array(
             [
                 visible_under_occlusion(o, s, params.theta)
@@ -151,3 +160,53 @@ def shepherd_moves(
         + params.d3 * away_from_goal(own, goal)
         + params.d4 * spread_out(shepherds_seen, goal, params.r_shepherd, params.r_floor, present)
     )
+
+
+class RuleError(ValueError):
+    """A plug-in target rule failed or returned something other than a finite point."""
+
+
+def plugin_targets(rule, sheep_seen, shepherds_seen, seen, params, present=None):
+    """Each shepherd's target from a plug-in rule (:func:`shepherding.algorithms.plugin`):
+    (targets [M, 2], has_target [M]). A rule that raises or returns anything but None
+    or a finite point [2] raises RuleError saying what was wrong."""
+    own = own_positions(shepherds_seen)
+    M = len(own)
+    others = np.broadcast_to(shepherds_seen, (M, M, 2))
+    near = neighbours(np.linalg.norm(others - own[:, None, :], axis=-1), params.r_shepherd)
+    if present is not None:
+        near &= present[None, :]
+    goal = np.asarray(params.goal)
+    targets, has_target = np.zeros((M, 2)), np.zeros(M, bool)
+    for k in range(M):
+        args = (sheep_seen[k][seen[k]], others[k][near[k]], own[k].copy(), goal.copy(), params)
+        try:
+            returned = rule.rule(*args)
+        except Exception as err:  # the user's code: report whatever it raised
+            raise RuleError(f"shepherd {k}: raised {type(err).__name__}: {err}") from err
+        if returned is None:
+            continue
+        point = _as_point(returned)
+        if point is None:
+            wrong = _describe(returned)
+            raise RuleError(f"shepherd {k}: returned {wrong}, need a point [2] or None")
+        if not np.all(np.isfinite(point)):
+            raise RuleError(f"shepherd {k}: returned the non-finite point {point.tolist()}")
+        targets[k], has_target[k] = point, True
+    return targets, has_target
+
+
+def _as_point(value) -> np.ndarray | None:
+    """``value`` as a float [2], or None if it is not one."""
+    try:
+        point = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return point if point.shape == (2,) else None
+
+
+def _describe(value) -> str:
+    try:
+        return f"an array of shape {np.shape(value)}"
+    except ValueError:
+        return repr(value)[:60]

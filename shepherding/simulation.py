@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from shepherding.algorithms import Algorithm, lookup
 from shepherding.choices import check_trial
 from shepherding.faults import failing_shepherds, fault_masks
 from shepherding.params import Params
@@ -11,12 +12,13 @@ from shepherding.placement import initial_state
 from shepherding.reference import in_goal, step
 from shepherding.results import SimulationResult, Trajectory
 from shepherding.sensing import noise_blocks
+from shepherding.shepherds import RuleError
 
 BACKENDS = ("fast", "reference")
 
 
 def simulate(
-    algorithm: str,
+    algorithm: str | Algorithm,
     M: int,
     pattern: str,
     seed: int,
@@ -25,7 +27,9 @@ def simulate(
     backend: str = "fast",
 ) -> SimulationResult:
     """Run one trial. ``backend="fast"`` uses the compiled kernel, ``"reference"`` loops
-    over :func:`shepherding.step`; both give the same trial.
+    over :func:`shepherding.step`; both give the same trial. algorithm: a name of
+    :data:`shepherding.ALGORITHMS`, a plug-in ``module:function@version`` (reference
+    back end only) or an :class:`shepherding.Algorithm` row.
 
     The seed fixes the starts (streams 0, 1), which shepherds fail (stream 2,
     :mod:`shepherding.faults`) and the sensing noise (stream 3, :mod:`shepherding.sensing`);
@@ -35,14 +39,23 @@ def simulate(
     check_trial(algorithm=algorithm, pattern=pattern, M=M, seed=seed, params=params)
     if backend not in BACKENDS:
         raise ValueError(f"backend={backend!r} is not known: use one of {', '.join(BACKENDS)}")
+    rule = lookup(algorithm)
+    if backend not in rule.backends:
+        raise ValueError(
+            f"backend={backend!r} cannot run algorithm {rule.name}: use {', '.join(rule.backends)}"
+        )
     sheep, shepherds = initial_state(pattern, M, seed, params)
     failed = failing_shepherds(seed, M, params)
     noise = noise_blocks(seed, params.N, M, params.noise_sigma) if params.noisy else None
     if backend == "fast":
         from shepherding.kernel import simulate_fast
 
-        return simulate_fast(algorithm, sheep, shepherds, params, record, failed, noise)
-    return _simulate_reference(algorithm, sheep, shepherds, params, record, failed, noise)
+        return simulate_fast(rule, sheep, shepherds, params, record, failed, noise)
+    try:
+        return _simulate_reference(rule, sheep, shepherds, params, record, failed, noise)
+    except RuleError as err:
+        trial = f"algo={rule.name} pattern={pattern} M={M} seed={seed} step={err.step}"
+        raise ValueError(f"rule {rule.name} failed in trial {trial}: {err}") from None
 
 
 def _noise_steps(blocks):
@@ -63,9 +76,13 @@ def _simulate_reference(
     per_step = _noise_steps(noise)
     for steps in range(1, params.max_steps + 1):
         present, moving = fault_masks(len(shepherds), failed, steps - 1, params)
-        sheep, shepherds, sheep_move, shepherd_move = step(
-            algorithm, sheep, shepherds, sheep_move, params, present, moving, next(per_step)
-        )
+        try:
+            sheep, shepherds, sheep_move, shepherd_move = step(
+                algorithm, sheep, shepherds, sheep_move, params, present, moving, next(per_step)
+            )
+        except RuleError as err:
+            err.step = steps - 1
+            raise
         travelled += np.linalg.norm(shepherd_move, axis=-1).sum()
         if record:
             sheep_path.append(sheep)
