@@ -14,6 +14,7 @@ from omegaconf import OmegaConf
 
 from pipeline.trial_rows import TrialSpec
 from shepherding import Params
+from shepherding.algorithms import plugin
 from shepherding.choices import check_fault_count, check_trial
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -66,7 +67,8 @@ def robustness_label(params: Params) -> list[str]:
 
 def trial_specs(cfg) -> list[TrialSpec]:
     """Every trial of one job: its placements x seeds for one algorithm, M and Params."""
-    algo, M = cfg.algo.name, cfg.M
+    _check_given(cfg.algo, "algo")
+    algo, M = str(cfg.algo.name), cfg.M
     check_trial(algorithm=algo, M=M)
     _check_count("n_seeds", cfg.n_seeds, 1)
     _check_count("seed_offset", cfg.seed_offset, 0)
@@ -91,11 +93,34 @@ def preflight(argv: list[str]) -> None:
     for key, values in overrides.items():
         for value in values:
             _check_value(key, value)
+    _check_algo_options(overrides)
     defaults = OmegaConf.load(CONF_DIR / "config.yaml")
     if not any(overrides.get(ONLY_BELOW_M, [OmegaConf.select(defaults, ONLY_BELOW_M)])):
         for k in overrides.get("faults.count", [defaults.faults.count]):
             for M in overrides.get("M", [defaults.M]):
                 _check_faults(k, M)
+
+
+def _check_given(node, group: str) -> None:
+    """Every mandatory value (``???``) of a config group is set."""
+    missing = [name for name in node if OmegaConf.is_missing(node, name)]
+    if missing:
+        raise ValueError(f"{group} needs {' '.join(f'{group}.{n}=...' for n in missing)}")
+
+
+def _check_algo_options(overrides: dict) -> None:
+    """Each chosen algo option's mandatory values (``???``, e.g. a plug-in's algo.rule
+    and algo.version) are given on the command line; a plug-in rule can be loaded."""
+    for option in overrides.get("algo", []):
+        _check_choice("algo", option)
+        node = OmegaConf.load(CONF_DIR / "algo" / f"{option}.yaml")
+        missing = [n for n in node if OmegaConf.is_missing(node, n)]
+        missing = [n for n in missing if f"algo.{n}" not in overrides]
+        if missing:
+            needed = " ".join(f"algo.{n}=..." for n in missing)
+            raise ValueError(f"algo={option} needs {needed}")
+    for rule in overrides.get("algo.rule", []):
+        plugin(f"{rule}@0")
 
 
 def _preset_values(names) -> dict:

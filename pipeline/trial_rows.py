@@ -12,11 +12,17 @@ import json
 import time
 
 from shepherding import MODEL_VERSION, Params, simulate
+from shepherding.algorithms import lookup
+from shepherding.results import metric_values
 
 
 @dataclasses.dataclass(frozen=True)
 class TrialSpec:
-    """Everything that determines one trial's result."""
+    """Everything that determines one trial's result.
+
+    ``params`` is kept as the algorithm reads it (:meth:`shepherding.Algorithm.canonical`:
+    fields it does not read at one fixed value), so ``algo=fat algo.alpha=1`` and
+    ``algo.alpha=0`` are one trial, stored with the alpha FAT uses (0)."""
 
     algo: str
     pattern: str
@@ -24,13 +30,19 @@ class TrialSpec:
     seed: int
     params: Params
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", lookup(self.algo).canonical(self.params))
+
     @property
     def key(self) -> str:
-        """Stable hash of algorithm, placement, M, seed, every parameter and model_version.
+        """Stable hash of what determines the trial: algorithm name (for a plug-in rule,
+        module:function@version), placement, M, seed, the parameters it reads and
+        model_version.
 
         The robustness fields enter only when they differ from their defaults
-        (:meth:`shepherding.Params.identity`), so a plain trial keeps the key it had
-        before they existed and stored trials are found again."""
+        (:meth:`shepherding.Params.identity`), and the fields the algorithm does not read
+        at their canonical values, so paper trials keep the keys they had before either
+        existed and stored trials are found again."""
         identity = {
             "algo": self.algo,
             "pattern": self.pattern,
@@ -57,18 +69,17 @@ def params_from_columns(row) -> Params:
 
 
 def trial_row(spec: TrialSpec) -> dict:
-    """Simulate one trial; its result and identity as one row (partition keys included)."""
+    """Simulate one trial (on the fast path when its algorithm can run there); its
+    result and identity as one row (partition keys included)."""
     start = time.perf_counter()
-    res = simulate(spec.algo, spec.M, spec.pattern, spec.seed, spec.params)
+    backend = lookup(spec.algo).backends[0]
+    res = simulate(spec.algo, spec.M, spec.pattern, spec.seed, spec.params, backend=backend)
     return {
         "algo": spec.algo,
         "pattern": spec.pattern,
         "M": spec.M,
         "seed": spec.seed,
-        "success": res.success,
-        "steps": res.steps,
-        "path_length": res.path_length,
-        "sheep_in_goal": res.sheep_in_goal,
+        **metric_values(res),
         **param_columns(spec.params),
         "trial_key": spec.key,
         "model_version": MODEL_VERSION,
