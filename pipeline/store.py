@@ -29,19 +29,15 @@ import pyarrow.parquet as pq
 
 from shepherding import Params
 from shepherding.params import EXTENSION_DEFAULTS
+from shepherding.results import METRICS
 
 PARTITIONING = ds.partitioning(
     pa.schema([("algo", pa.string()), ("pattern", pa.string()), ("M", pa.int64())]), flavor="hive"
 )
 _PARAM_TYPES = {"int": pa.int64(), "float": pa.float64(), "str": pa.string()}
 FILE_SCHEMA = pa.schema(
-    [
-        ("seed", pa.int64()),
-        ("success", pa.bool_()),
-        ("steps", pa.int64()),
-        ("path_length", pa.float64()),
-        ("sheep_in_goal", pa.int64()),
-    ]
+    [("seed", pa.int64())]
+    + [(m.name, pa.from_numpy_dtype(m.dtype)) for m in METRICS]
     + [(f.name, _PARAM_TYPES[f.type]) for f in dataclasses.fields(Params) if f.name != "goal"]
     + [
         ("goal_x", pa.float64()),
@@ -162,11 +158,13 @@ def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]
 
 
 def upgrade(table: pa.Table, schema: pa.Schema = None) -> pa.Table:
-    """``table`` with any missing robustness column added at its default, columns in
-    ``schema``'s order (default FILE_SCHEMA) when it then has exactly its columns; any
-    other difference is left for the caller's schema check to refuse."""
+    """``table`` with any missing robustness column added at its default and any missing
+    metric (one stored before it existed) blank, columns in ``schema``'s order (default
+    FILE_SCHEMA) when it then has exactly its columns; any other difference is left for
+    the caller's schema check to refuse."""
     schema = FILE_SCHEMA if schema is None else schema
-    for name, default in EXTENSION_DEFAULTS.items():
+    missing = {**EXTENSION_DEFAULTS, **{m.name: None for m in METRICS}}
+    for name, default in missing.items():
         if name not in table.column_names:
             field = schema.field(name)
             table = table.append_column(field, pa.array([default] * table.num_rows, field.type))

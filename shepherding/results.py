@@ -29,3 +29,35 @@ class SimulationResult:
     sheep_in_goal: int
     trajectory: Trajectory | None = None
     failed: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One per-trial measure: a :class:`SimulationResult` field of that ``name``.
+
+    dtype: its NumPy type in a stored row; unit and label: how tables and figures name
+    it; summary: how the report summarises it over a cell's trials ("rate": a share with
+    a Wilson interval; "mean over successes": mean with a bootstrap interval, over the
+    successful trials only, Section 4.3; "none": stored, not summarised)."""
+
+    name: str
+    dtype: str
+    unit: str
+    label: str
+    summary: str
+
+
+# Every per-trial measure, in stored-column order. A new measure is its computation in
+# both back ends, a SimulationResult field and one row here; stored trials from before
+# it existed are read with it blank (:func:`pipeline.store.upgrade`).
+METRICS = (
+    Metric("success", "bool", "", "success rate", "rate"),
+    Metric("steps", "int64", "steps", "completion time", "mean over successes"),
+    Metric("path_length", "float64", "distance", "path length per shepherd", "mean over successes"),
+    Metric("sheep_in_goal", "int64", "sheep", "sheep in the goal at the end", "none"),
+)
+
+
+def metric_values(result: SimulationResult) -> dict:
+    """{metric name: value} of a trial, as plain Python numbers."""
+    return {m.name: getattr(result, m.name) for m in METRICS}
