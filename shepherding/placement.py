@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from shepherding.choices import check_trial
+from shepherding.choices import PATTERNS, check_trial
 from shepherding.params import Params
 from shepherding.streams import SHEEP_STREAM, SHEPHERD_STREAM, stream
+
+# The clustered patterns: the side of the origin their centre lies on, along (1, 1).
+CLUSTER_DIRECTIONS = {"bottom_left": -1.0, "top_right": 1.0}
 
 
 def uniform_disc(rng: np.random.Generator, n: int, radius: float) -> np.ndarray:
@@ -35,7 +38,9 @@ def place_shepherds(pattern: str, M: int, rng: np.random.Generator, params: Para
         angles = a0 + 2 * np.pi * np.arange(M) / M
         ring = params.placement_distance * np.column_stack((np.cos(angles), np.sin(angles)))
         return ring + uniform_disc(rng, M, params.ring_jitter)
-    direction = -1.0 if pattern == "bottom_left" else 1.0
+    if pattern not in CLUSTER_DIRECTIONS:
+        raise ValueError(f"pattern={pattern!r} is not known: use one of {', '.join(PATTERNS)}")
+    direction = CLUSTER_DIRECTIONS[pattern]
     centre = direction * params.placement_distance * np.array([1.0, 1.0]) / np.sqrt(2)
     return centre + uniform_disc(rng, M, params.placement_spread)
 
