@@ -22,10 +22,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 # The target rules: "scored" is Eq. (3), argmax over N'_k of |p_j - x_g| - w |p_j - q_k|
-# (w = alpha if the row is weighted, else 0); "ots" is Section 4.2.4's xi^ots as printed;
+# (w = alpha if the row is weighted, else 0); "ots_printed" is Section 4.2.4's xi^ots as printed;
 # "ots_behind" collects from behind the straggler (Strombom et al. 2014); "plugin" is a
 # user's function (:func:`plugin`). The kernel's branch codes are the positions here.
-TARGET_RULES = ("scored", "ots", "ots_behind", "plugin")
+TARGET_RULES = ("scored", "ots_printed", "ots_behind", "plugin")
 # The Params fields only some algorithms read, and the value a trial of an algorithm that
 # does not read one is named and stored with (alpha 0: what the baselines' configs have
 # always stored; the others: the paper's values).
@@ -98,7 +98,7 @@ TABLE = (
          "farthest-agent targeting: Eq. (3) with alpha = 0"),
     _row("fat_occ", "FAT-OCC", "#2ca02c", "^", "scored", False, True,
          "FAT whose v_k2 (Eq. 4) averages over the sheep not occluded (Section 4.2.3)"),
-    _row("ots", "OTS (as printed)", "#9467bd", "D", "ots", False, False,
+    _row("ots", "OTS (as printed)", "#9467bd", "D", "ots_printed", False, False,
          "online target switching as the paper prints xi^ots (Section 4.2.4)"),
     _row("ots_strombom", "OTS-Strömbom (ours)", "#8c564b", "v", "ots_behind", False, False,
          "OTS collecting from behind the straggler (Strombom et al. 2014; ours)", dashed=True),
@@ -106,6 +106,7 @@ TABLE = (
 # fmt: on
 BUILT_IN = {a.name: a for a in TABLE}
 ALGORITHMS = tuple(BUILT_IN)  # legend and table order
+BASELINE = "proposed"  # the report's default reference for paired differences
 PLUGIN_STYLE = {"colour": "#7f7f7f", "marker": "X"}
 
 
@@ -170,6 +171,15 @@ def style(name: str) -> dict:
     except ValueError:  # a stored plug-in whose module is not importable here
         return {"label": name, **PLUGIN_STYLE, "dashed": False}
     return {"label": row.label, "colour": row.colour, "marker": row.marker, "dashed": row.dashed}
+
+
+def reads(name: str) -> frozenset[str]:
+    """The algorithm-specific fields ``name`` reads; every one for a stored plug-in whose
+    module is not importable here."""
+    try:
+        return lookup(name).reads
+    except ValueError:
+        return frozenset(UNREAD_VALUES)
 
 
 def order(names) -> list[str]:

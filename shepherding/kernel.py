@@ -81,7 +81,7 @@ OTS_RADIUS, OTS_OFFSET = _slot("ots_radius"), _slot("ots_offset")
 # its target rule (a position in TARGET_RULES) and two flags.
 RULE_FIELDS = ("target", "weighted", "occluded_repulsion")
 TARGET, WEIGHTED, OCCLUDED = (RULE_FIELDS.index(f) for f in RULE_FIELDS)
-OTS, OTS_BEHIND = TARGET_RULES.index("ots"), TARGET_RULES.index("ots_behind")
+OTS, OTS_BEHIND = TARGET_RULES.index("ots_printed"), TARGET_RULES.index("ots_behind")
 
 # Squared distances this far above r^2 are certainly outside the open disc of radius r,
 # so the exact test on sqrt(d2) is skipped for them (a shortcut, never a change of set).

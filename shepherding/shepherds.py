@@ -135,7 +135,7 @@ def shepherd_moves(
     own = own_positions(shepherds_seen)
     offsets = sheep_seen - own[:, None, :]  # [k, j] = p_j - q_k as shepherd k sees it
     seen = neighbours(np.linalg.norm(offsets, axis=-1), params.r_shepherd)
-    if rule.target in ("ots", "ots_behind"):
+    if rule.target in ("ots_printed", "ots_behind"):
         behind = rule.target == "ots_behind"
         targets = np.array([ots_target(view, goal, params, behind) for view in sheep_seen])
         has_target = np.ones(len(own), bool)

@@ -19,15 +19,17 @@ from pipeline.report.select import (
     quickest,
 )
 from pipeline.report.studies import studies
-from pipeline.report.tables import PROPOSED, ordered, paired, summarise, varying_params
+from pipeline.report.tables import ordered, paired, summarise, varying_params
 from pipeline.report.trajectories import replay
 from pipeline.store import trials_root
-from shepherding import ALGORITHMS, PATTERNS
+from shepherding import PATTERNS
+from shepherding.algorithms import order
 
 SETTING_RULE = (
     "Figures show the latest model version and, for each parameter that varies among the "
-    "trials, one value: the paper's if stored, else the most common (alpha per algorithm: "
-    "1 for proposed, 0 for the baselines, which ignore it). The tables keep every cell.\n"
+    "trials, one value: the paper's if stored, else the most common (a parameter only some "
+    "algorithms read, such as alpha, per algorithm that reads it; the others store it at a "
+    "fixed value). The tables keep every cell.\n"
 )
 
 
@@ -36,7 +38,7 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
     out = Path(options.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     progress(f"summarising {len(trials)} trials")
-    summary, pairs = summarise(trials), paired(trials)
+    summary, pairs = summarise(trials), paired(trials, options.baseline)
     summary.to_csv(out / "summary.csv", index=False)
     pairs.to_csv(out / "paired.csv", index=False)
     setting = figure_setting(trials)
@@ -48,7 +50,7 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         SETTING_RULE,
         f"- `fig2_performance.png`: {note}.\n",
         _fig1(trials, shown, options.fig1_M, out, progress),
-        _ablation(summary, trials, setting, options.ablation_M, out, progress),
+        _ablation(summary, trials, setting, options, out, progress),
         *studies(summary, trials, setting, out, progress),
     ]
     info = {
@@ -91,7 +93,7 @@ def _fig1(trials, shown, requested, out: Path, progress) -> str:
             ]
         )
     patterns = [p for p in PATTERNS if p in set(trials["pattern"])]
-    algos = [a for a in ALGORITHMS if a in set(trials["algo"])]
+    algos = order(trials["algo"])
     first = shown.iloc[0]
     goal = (first["goal_x"], first["goal_y"])
     target = out / "fig1_trajectories.png"
@@ -106,16 +108,18 @@ def _fig1(trials, shown, requested, out: Path, progress) -> str:
     )
 
 
-def _ablation(summary, trials, setting, requested, out: Path, progress) -> str:
-    """Heatmaps over alpha x d4 for the proposed rule, when both vary; else no file."""
+def _ablation(summary, trials, setting, options, out: Path, progress) -> str:
+    """Heatmaps over alpha x d4 for the reference algorithm (``baseline=``, default the
+    proposed rule), when both vary; else no file."""
     target = out / "ablation.png"
-    proposed = at_setting(trials[trials["algo"] == PROPOSED], setting, free=ABLATION_AXES)
-    M = choose_ablation_m(proposed, requested)
+    reference = options.baseline
+    proposed = at_setting(trials[trials["algo"] == reference], setting, free=ABLATION_AXES)
+    M = choose_ablation_m(proposed, options.ablation_M)
     if M is None:
         target.unlink(missing_ok=True)
         return "- `ablation.png`: not made: no M has proposed trials varying both alpha and d4.\n"
     progress(f"drawing ablation.png (M={M})")
-    cells = summary[(summary["algo"] == PROPOSED) & (summary["M"] == M)]
+    cells = summary[(summary["algo"] == reference) & (summary["M"] == M)]
     cells = at_setting(cells, setting, free=ABLATION_AXES)
     shown = proposed[proposed["M"] == M]
     note = (

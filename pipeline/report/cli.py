@@ -3,11 +3,13 @@ the sweep; only Fig. 1's few quickest trials are re-simulated to draw their path
 
     python -m pipeline.report [results_dir=results] [out_dir=reports]
                               [algo=proposed,fat] [pattern=top_right] [M=1,3]
-                              [fig1_M=5] [ablation_M=5]
+                              [fig1_M=5] [ablation_M=5] [baseline=proposed]
 
 algo / pattern / M filter the stored trials (default: all); a comma gives a list.
 fig1_M: the M of Fig. 1 (default: the largest stored M <= 5). ablation_M: the M of the
 ablation heatmaps (default: the M whose proposed trials span most alpha x d4 pairs).
+baseline: the algorithm the others are paired with, seed by seed, and whose alpha x d4
+ablation is drawn (default proposed; a plug-in's stored name works too).
 Writes summary.csv, summary.md, paired.csv, fig2_performance.png, fig1_trajectories.png
 and, when the proposed trials vary both alpha and d4, ablation.png into out_dir; and the
 robustness studies' resilience.png, noise.png and flock_size.png when the trials vary
@@ -24,8 +26,9 @@ from pathlib import Path
 
 from pipeline import store
 from shepherding import ALGORITHMS, PATTERNS
+from shepherding.algorithms import BASELINE, PLUGIN_PATTERN
 
-KEYS = ("results_dir", "out_dir", "algo", "pattern", "M", "fig1_M", "ablation_M")
+KEYS = ("results_dir", "out_dir", "algo", "pattern", "M", "fig1_M", "ablation_M", "baseline")
 BAD_ARGUMENT, NOTHING_STORED = 2, 1
 
 
@@ -46,6 +49,7 @@ class Options:
     M: tuple[int, ...] | None = None
     fig1_M: int | None = None  # noqa: N815 (the CLI key)
     ablation_M: int | None = None  # noqa: N815
+    baseline: str = BASELINE  # the reference algorithm of the paired differences
 
     def filter_text(self) -> str:
         given = [(k, getattr(self, k)) for k in ("algo", "pattern", "M")]
@@ -77,15 +81,15 @@ def _value(key: str, text: str):
         if not text:
             raise ReportError(f"{key}='' is not allowed: give a folder", BAD_ARGUMENT)
         return Path(text)
-    items = text.split(",")
-    if key in ("algo", "pattern"):
-        allowed = ALGORITHMS if key == "algo" else PATTERNS
+    items = [text] if key == "baseline" else text.split(",")
+    if key in ("algo", "pattern", "baseline"):
+        allowed = PATTERNS if key == "pattern" else ALGORITHMS
         for item in items:
-            if item not in allowed:
+            if item not in allowed and not (key != "pattern" and PLUGIN_PATTERN.match(item)):
                 raise ReportError(
                     f"{key}={item!r} is not known: use one of {', '.join(allowed)}", BAD_ARGUMENT
                 )
-        return tuple(dict.fromkeys(items))
+        return items[0] if key == "baseline" else tuple(dict.fromkeys(items))
     numbers = []
     for item in items if key == "M" else [text]:
         if not (item.isdigit() and int(item) >= 1):
@@ -139,7 +143,7 @@ def check_choices(options: Options, trials) -> None:
         )
     if options.ablation_M is not None:
         proposed = at_setting(
-            trials[trials["algo"] == "proposed"], figure_setting(trials), free=ABLATION_AXES
+            trials[trials["algo"] == options.baseline], figure_setting(trials), free=ABLATION_AXES
         )
         Ms = ablation_candidates(proposed)
         if options.ablation_M not in Ms:

@@ -19,24 +19,23 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
-from shepherding import ALGORITHMS, PATTERNS
+from shepherding import PATTERNS
+from shepherding.algorithms import order, style
 
-LABELS = {
-    "proposed": "Proposed",
-    "fat": "FAT",
-    "fat_occ": "FAT-OCC",
-    "ots": "OTS (as printed)",
-    "ots_strombom": "OTS-Strömbom (ours)",
-}
-COLOURS = {
-    "proposed": "#1f77b4",
-    "fat": "#ff7f0e",
-    "fat_occ": "#2ca02c",
-    "ots": "#9467bd",
-    "ots_strombom": "#8c564b",
-}
-LINESTYLES = {a: (0, (5, 2.5)) if a == "ots_strombom" else "-" for a in ALGORITHMS}
-MARKERS = {"proposed": "o", "fat": "s", "fat_occ": "^", "ots": "D", "ots_strombom": "v"}
+
+class _ByAlgorithm(dict):
+    """algorithm -> one part of its style, from the algorithm table (plug-ins included)."""
+
+    def __init__(self, part: str, convert=lambda value: value):
+        super().__init__()
+        self.part, self.convert = part, convert
+
+    def __missing__(self, algo: str):
+        return self.convert(style(algo)[self.part])
+
+
+LABELS, COLOURS, MARKERS = _ByAlgorithm("label"), _ByAlgorithm("colour"), _ByAlgorithm("marker")
+LINESTYLES = _ByAlgorithm("dashed", lambda dashed: (0, (5, 2.5)) if dashed else "-")
 PLACEMENTS = {"bottom_left": "bottom-left", "top_right": "top-right", "surrounding": "surrounding"}
 METRICS = (  # (column, band columns, panel title, axis label)
     ("success_rate", "success", "success rate", "success rate (fraction of trials)"),
@@ -95,7 +94,7 @@ def fig2_performance(summary: pd.DataFrame, path: Path, note: str) -> None:
     """The paper's Fig. 2: rows = placements; success rate (Wilson band), completion time
     and path length (bootstrap bands, successful trials only) against M per algorithm."""
     patterns = _present(summary["pattern"], PATTERNS)
-    algos = _present(summary["algo"], ALGORITHMS)
+    algos = order(summary["algo"])
     Ms = sorted(summary["M"].unique())
     fig, axes = _figure(len(patterns), 3, (14, 3.4 * len(patterns) + 1), sharex=True)
     for i, pattern in enumerate(patterns):
@@ -304,7 +303,7 @@ def study(panels: dict, axis: str, xlabel: str, path: Path, title: str) -> None:
     algorithm and M."""
     cells = pd.concat(panels.values())
     patterns = _present(cells["pattern"], PATTERNS)
-    algos = _present(cells["algo"], ALGORITHMS)
+    algos = order(cells["algo"])
     Ms = sorted(cells["M"].unique())
     ncols = 2 * len(panels)
     fig, axes = _figure(len(patterns), ncols, (5.2 * ncols, 3.4 * len(patterns) + 1.2))

@@ -2,36 +2,37 @@
 
 Figures show the latest model version and one *figure setting*: for each parameter that
 varies, the paper's value (``Params()``) if it was stored, else the most common stored
-value (the smallest on ties). ``alpha`` is chosen per algorithm, since only ``proposed``
-reads it: 1.0 (the paper's) for proposed, 0.0 (their configs') for the others, or again
-the most common. The tables keep every cell; only the figures pick.
+value (the smallest on ties). A field only some algorithms read (alpha, theta, the OTS
+pair: :data:`shepherding.algorithms.UNREAD_VALUES`) is chosen per algorithm that reads
+it, the same way; the others store it at a fixed value and are not constrained by it.
+The tables keep every cell; only the figures pick.
 """
 
 from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.report.tables import PARAM_COLUMNS, PROPOSED, varying_params
+from pipeline.report.tables import PARAM_COLUMNS, varying_params
 from shepherding import Params
+from shepherding.algorithms import UNREAD_VALUES, reads
 
 PAPER = Params().as_dict() | {"goal_x": Params().goal[0], "goal_y": Params().goal[1]}
-BASELINE_ALPHA = 0.0
 ABLATION_AXES = ("alpha", "d4")
 
 
 def figure_setting(trials: pd.DataFrame) -> dict:
     """Among the latest model version's trials: {column: value} for the varying
-    parameters other than alpha, plus {("alpha", algo): value} per algorithm when alpha
-    varies."""
+    parameters that every algorithm reads, and {(column, algo): value} for those only
+    some read, per algorithm that reads it."""
     trials = trials[trials["model_version"] == trials["model_version"].max()]
     setting = {}
     for column in varying_params(trials):
-        if column != "alpha":
+        if column not in UNREAD_VALUES:
             setting[column] = _preferred(trials[column], PAPER[column])
-        else:
-            for algo, rows in trials.groupby("algo"):
-                prefer = PAPER["alpha"] if algo == PROPOSED else BASELINE_ALPHA
-                setting[("alpha", algo)] = _preferred(rows["alpha"], prefer)
+            continue
+        for algo, rows in trials.groupby("algo"):
+            if column in reads(algo):
+                setting[(column, algo)] = _preferred(rows[column], PAPER[column])
     return setting
 
 
@@ -85,11 +86,13 @@ def choose_ablation_m(proposed: pd.DataFrame, requested: int | None) -> int | No
 
 
 def departures(shown: pd.DataFrame, skip: tuple[str, ...] = ()) -> str:
-    """The parameters of ``shown`` trials that differ from the paper's, in words (alpha
-    judged on the proposed trials only, since the baselines ignore it)."""
+    """The parameters of ``shown`` trials that differ from the paper's, in words (a field
+    only some algorithms read judged on their trials only)."""
     parts = []
     for column in PARAM_COLUMNS:
-        rows = shown[shown["algo"] == PROPOSED] if column == "alpha" else shown
+        rows = shown
+        if column in UNREAD_VALUES:
+            rows = shown[[column in reads(a) for a in shown["algo"]]]
         values = sorted(rows[column].unique()) if column not in skip else []
         if any(v != PAPER[column] for v in values):
             parts.append(f"{column}={'/'.join(_text(v) for v in values)}")

@@ -13,6 +13,7 @@ import pandas as pd
 from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
 from pipeline.trial_rows import param_columns
 from shepherding import ALGORITHMS, PATTERNS, Params
+from shepherding.algorithms import BASELINE, UNREAD_VALUES
 
 PARAM_COLUMNS = tuple(param_columns(Params()))
 CELL_KEYS = ("algo", "pattern", "M", "model_version")
@@ -30,7 +31,6 @@ SUMMARY_COLUMNS = (
     "path_lo",
     "path_hi",
 )
-PROPOSED = "proposed"
 DIFF_STEPS, DIFF_PATH = "steps_base_minus_prop", "path_base_minus_prop"
 PAIRED_COLUMNS = (
     "n_paired",
@@ -77,24 +77,30 @@ def _over_successes(won: np.ndarray, label: str) -> tuple:
     return mean[0], lo[0], hi[0], median, mean[1], lo[1], hi[1]
 
 
-def paired(trials: pd.DataFrame) -> pd.DataFrame:
-    """For each baseline vs ``proposed``, per pattern x M x model_version x other varying
-    parameters: seeds stored for both, how many each solved, and the mean paired
-    difference (baseline minus proposed) over seeds both solved, with bootstrap intervals.
+def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
+    """For each other algorithm ("baseline") vs ``reference`` (``baseline=`` of the
+    report, default ``proposed``; the ``_proposed`` columns are its side), per pattern x M
+    x model_version x other varying parameters: seeds stored for both, how many each
+    solved, and the mean paired difference (baseline minus reference) over seeds both
+    solved, with bootstrap intervals.
 
-    ``alpha`` is not matched on: only the proposed rule reads it (FAT and the others
-    ignore it). If it varies among the proposed trials it becomes ``alpha_proposed``."""
+    The fields only some algorithms read (alpha, theta, the OTS pair) are not matched
+    on: a trial stores them at a fixed value when it does not read them. One that varies
+    among the reference's trials becomes ``<field>_proposed``, among an other
+    algorithm's ``<field>_baseline``."""
     varying = varying_params(trials)
-    other = [c for c in varying if c != "alpha"]
+    own = [c for c in varying if c in UNREAD_VALUES]
+    other = [c for c in varying if c not in UNREAD_VALUES]
     match = ["pattern", "M", "model_version", *other, "seed"]
-    measures = ["alpha", "success", "steps", "path_length"]
-    prop = trials[trials["algo"] == PROPOSED][match + measures]
-    base = trials[trials["algo"] != PROPOSED][["algo", *match, *measures]]
+    measures = [*own, "success", "steps", "path_length"]
+    prop = trials[trials["algo"] == reference][match + measures]
+    base = trials[trials["algo"] != reference][["algo", *match, *measures]]
     keys = ["baseline", "pattern", "M", "model_version", *other]
-    if prop["alpha"].nunique() > 1:
-        keys.append("alpha_proposed")
-    if len(base) and base.groupby("algo")["alpha"].nunique().max() > 1:
-        keys.append("alpha_baseline")
+    for column in own:
+        if prop[column].nunique() > 1:
+            keys.append(f"{column}_proposed")
+        if len(base) and base.groupby("algo")[column].nunique().max() > 1:
+            keys.append(f"{column}_baseline")
     both = base.rename(columns={"algo": "baseline"}).merge(
         prop, on=match, suffixes=("_baseline", "_proposed")
     )
