@@ -23,6 +23,7 @@ numbers are the paper's as typeset: (1) the sheep forces, (3) the target rule, (
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -548,26 +549,40 @@ def shepherd_moves(rule, sheep, shepherds, present, moving, noise, model, move, 
 # --------------------------------------------------------------------------- steps, trials
 
 
+class World(NamedTuple):
+    """What a step reads and advances in place: sheep [N, 2], shepherds [M, 2], and the
+    masks present [M] (in the world) and moving [M] (not failed)."""
+
+    sheep: np.ndarray
+    shepherds: np.ndarray
+    present: np.ndarray
+    moving: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """What a step writes besides the world: shepherd_move [M, 2] = v(t), and the
+    buffers of sheep_work(N), shepherd_work(N) and view_work(N, M)."""
+
+    shepherd_move: np.ndarray
+    sheep: tuple
+    shepherds: tuple
+    views: tuple
+
+
+@njit(cache=True)
+def scratch(N, M):
+    """Fresh Scratch for N sheep and M shepherds."""
+    return Scratch(np.empty((M, 2)), sheep_work(N), shepherd_work(N), view_work(N, M))
+
+
 @njit(cache=True, error_model="numpy")
-def advance(
-    rule,
-    sheep,
-    shepherds,
-    prev_sheep_move,
-    model,
-    present,
-    moving,
-    noise,
-    sheep_move,
-    shepherd_move,
-    sheep_scratch,
-    shepherd_scratch,
-    views,
-):
+def advance(rule, model, world, prev_sheep_move, sheep_move, noise, work):
     """One synchronous step in place (Sections 2-3): u(t) into sheep_move and v(t) into
-    shepherd_move, both from the state at t, then p += u and q += v. present / moving
-    [M] and noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
-    sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
+    work.shepherd_move, both from the world at t (u(t-1) = prev_sheep_move), then
+    p += u and q += v. noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
+    sheep, shepherds, present, moving = world
+    shepherd_move = work.shepherd_move
+    sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, work.sheep)
     shepherd_moves(
         rule,
         sheep,
@@ -577,8 +592,8 @@ def advance(
         noise,
         model,
         shepherd_move,
-        shepherd_scratch,
-        views,
+        work.shepherds,
+        work.views,
     )
     for i in range(sheep.shape[0]):
         sheep[i, 0] += sheep_move[i, 0]
@@ -589,28 +604,14 @@ def advance(
 
 
 @njit(cache=True)
-def step_fast(rule, sheep, shepherds, prev_sheep_move, model, present, moving, noise):
-    """One step from copies of the state: (sheep(t+1), shepherds(t+1), u(t), v(t)),
+def step_fast(rule, model, world, prev_sheep_move, noise):
+    """One step from a copy of the world: (sheep(t+1), shepherds(t+1), u(t), v(t)),
     like :func:`shepherding.step`. rule: from :func:`rule_codes`."""
-    N, M = sheep.shape[0], shepherds.shape[0]
-    sheep1, shepherds1 = sheep.copy(), shepherds.copy()
-    sheep_move, shepherd_move = np.empty((N, 2)), np.empty((M, 2))
-    advance(
-        rule,
-        sheep1,
-        shepherds1,
-        prev_sheep_move,
-        model,
-        present,
-        moving,
-        noise,
-        sheep_move,
-        shepherd_move,
-        sheep_work(N),
-        shepherd_work(N),
-        view_work(N, M),
-    )
-    return sheep1, shepherds1, sheep_move, shepherd_move
+    N, M = world.sheep.shape[0], world.shepherds.shape[0]
+    copy = World(world.sheep.copy(), world.shepherds.copy(), world.present, world.moving)
+    sheep_move, work = np.empty((N, 2)), scratch(N, M)
+    advance(rule, model, copy, prev_sheep_move, sheep_move, noise, work)
+    return copy.sheep, copy.shepherds, sheep_move, work.shepherd_move
 
 
 @njit(cache=True, error_model="numpy")
@@ -626,41 +627,29 @@ def count_in_goal(sheep, model):
 
 
 @njit(cache=True, error_model="numpy")
-def run_steps(
-    rule,
-    sheep,
-    shepherds,
-    prev_move,
-    model,
-    present,
-    moving,
-    faults,
-    noise,
-    first,
-    stop,
-    travelled,
-    record,
-    sheep_path,
-    shepherd_path,
-):
+def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travelled, paths):
     """Steps t = first .. stop - 1 until every sheep is in the goal (checked after each
     step); the state carries over between calls, so a trial may run in several.
 
-    sheep [N, 2], shepherds [M, 2], prev_move [N, 2] = u(first - 1) and the masks
-    present / moving [M] are advanced in place. faults = (failed indices, fault step,
-    remove): at t = fault step the failed stop moving and, with remove, leave the world.
-    noise [stop - first, M, N + M, 2] holds the steps' observation errors, or is empty
-    (shape [0, ...]) for exact sensing. With ``record`` the state after step t goes to
-    sheep_path[t + 1] and shepherd_path[t + 1] ([max_steps + 1, ., 2]; the caller stores
-    t = 0). travelled: sum_t sum_k |v_k(t)| before ``first``, to which each step adds in
-    turn (as the reference does). Returns (success, steps done in all, travelled, sheep
-    in goal at the end).
+    world (sheep, shepherds, present, moving) and prev_move [N, 2] = u(first - 1) are
+    advanced in place. faults = (failed indices, fault step, remove): at t = fault step
+    the failed stop moving and, with remove, leave the world. noise [stop - first, M,
+    N + M, 2] holds the steps' observation errors, or is empty (shape [0, ...]) for exact
+    sensing. paths = (sheep [T, N, 2], shepherds [T, M, 2]): with T = max_steps + 1 the
+    world after step t goes to row t + 1 (the caller stores t = 0); with T = 1 nothing
+    is recorded. travelled: sum_t sum_k |v_k(t)| before ``first``, to which each step
+    adds in turn (as the reference does). Returns (success, steps done in all,
+    travelled, sheep in goal at the end).
     """
+    sheep, shepherds, present, moving = world
+    sheep_path, shepherd_path = paths
+    record = sheep_path.shape[0] > 1
     N, M = sheep.shape[0], shepherds.shape[0]
     failed, fault_step, remove = faults
-    move, shepherd_move, speeds = np.zeros((N, 2)), np.empty((M, 2)), np.empty(M)
+    move, speeds = np.zeros((N, 2)), np.empty(M)
     exact = np.empty((0, 0, 2))
-    sheep_scratch, shepherd_scratch, views = sheep_work(N), shepherd_work(N), view_work(N, M)
+    work = scratch(N, M)
+    shepherd_move = work.shepherd_move
     given_prev, swapped = prev_move, False
     steps, inside = first, 0
     while steps < stop:
@@ -670,21 +659,7 @@ def run_steps(
                 if remove:
                     present[k] = False
         step_noise = noise[steps - first] if noise.shape[0] > 0 else exact
-        advance(
-            rule,
-            sheep,
-            shepherds,
-            prev_move,
-            model,
-            present,
-            moving,
-            step_noise,
-            move,
-            shepherd_move,
-            sheep_scratch,
-            shepherd_scratch,
-            views,
-        )
+        advance(rule, model, world, prev_move, move, step_noise, work)
         steps += 1
         for k in range(M):
             vx, vy = shepherd_move[k, 0], shepherd_move[k, 1]
@@ -732,12 +707,9 @@ def step_fast_py(
     N, M = len(sheep), len(shepherds)
     return step_fast(
         rule_codes(algorithm),
-        sheep,
-        shepherds,
-        _state(prev_sheep_move, "prev_sheep_move", rows=len(sheep)),
         pack_model(params),
-        _mask(present, M),
-        _mask(moving, M),
+        World(sheep, shepherds, _mask(present, M), _mask(moving, M)),
+        _state(prev_sheep_move, "prev_sheep_move", rows=len(sheep)),
         np.empty((0, 0, 2)) if noise is None else _noise(noise, (M, N + M, 2)),
     )
 
@@ -777,28 +749,15 @@ def simulate_fast(
     rows = params.max_steps + 1 if record else 1
     sheep_path, shepherd_path = np.empty((rows, N, 2)), np.empty((rows, M, 2))
     sheep_path[0], shepherd_path[0] = sheep, shepherds
-    prev_move, present, moving = np.zeros((N, 2)), _mask(None, M), _mask(None, M)
+    paths = (sheep_path, shepherd_path)
+    world, prev_move = World(sheep, shepherds, _mask(None, M), _mask(None, M)), np.zeros((N, 2))
     code, model = rule_codes(algorithm), pack_model(params)
     steps, travelled, success, inside = 0, 0.0, False, 0
     while steps < params.max_steps and not success:
         block = np.empty((0, M, N + M, 2)) if noise is None else _noise(next(noise), (M, N + M, 2))
         stop = params.max_steps if noise is None else min(params.max_steps, steps + len(block))
         success, steps, travelled, inside = run_steps(
-            code,
-            sheep,
-            shepherds,
-            prev_move,
-            model,
-            present,
-            moving,
-            faults,
-            block,
-            steps,
-            stop,
-            travelled,
-            record,
-            sheep_path,
-            shepherd_path,
+            code, model, world, prev_move, faults, block, steps, stop, travelled, paths
         )
     trajectory = None
     if record:
