@@ -12,7 +12,8 @@ import math
 from dataclasses import dataclass
 
 # Bump when a change to the model alters any trial's result: stored trials of an
-# older version are never reused or pooled with newer ones.
+# older version are never reused or pooled with newer ones. Enforced by
+# tests/test_golden.py; after a bump pin the new results: python -m tests.golden --regenerate
 MODEL_VERSION = 1
 
 FAULT_MODES = ("freeze", "remove")
