@@ -30,7 +30,7 @@ TARGET_RULES = ("scored", "ots_printed", "ots_behind", "plugin")
 # does not read one is named and stored with (alpha 0: what the baselines' configs have
 # always stored; the others: the paper's values).
 UNREAD_VALUES = {"alpha": 0.0, "theta": 0.05, "ots_radius": 25.0, "ots_offset": 4.0}
-PLUGIN_PATTERN = re.compile(r"^([A-Za-z_][\w.]*):([A-Za-z_]\w*)@(\S+)$")
+PLUGIN_PATTERN = re.compile(r"^([A-Za-z_][\w.]*):([A-Za-z_]\w*)@([\w.+-]+)$")
 
 
 @dataclass(frozen=True)

@@ -151,3 +151,37 @@ def test_fat_with_another_alpha_is_found_in_the_store(tmp_path):
     assert ran_counts(proc.stdout) == [0, 0]
     stored = table(tmp_path)
     assert len(stored) == 6 and (stored["alpha"] == 0.0).all()
+
+
+def test_the_report_pairs_with_the_configured_baseline(tmp_path):
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    results, out = tmp_path / "results", tmp_path / "report"
+    run_cli(results, "-m", "algo=proposed,fat", "M=2", *SMALL)
+    for baseline, other in [("proposed", "fat"), ("fat", "proposed")]:
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pipeline.report",
+                f"results_dir={results}",
+                f"out_dir={out}",
+                f"baseline={baseline}",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr
+        pairs = pd.read_csv(out / "paired.csv")
+        assert set(pairs["baseline"]) == {other} and pairs["n_paired"].sum() == 6
+    bad = subprocess.run(
+        [sys.executable, "-m", "pipeline.report", f"results_dir={results}", "baseline=nope"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert bad.returncode == 2 and "baseline='nope' is not known" in bad.stderr

@@ -194,7 +194,7 @@ def test_sheep_sees_shepherds_strictly_within_r():
     close(sheep_moves(arr((0, 0)), arr((0, 19.999)), prev, P), arr((0, -400 / 19.999**2)))
 
 
-# --- shepherd target (Eq. 2) ---------------------------------------------------------------
+# --- shepherd target (Eq. 3) ---------------------------------------------------------------
 
 
 def test_target_alpha_zero_and_one_choose_different_sheep():
