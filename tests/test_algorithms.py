@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
@@ -154,11 +157,6 @@ def test_fat_with_another_alpha_is_found_in_the_store(tmp_path):
 
 
 def test_the_report_pairs_with_the_configured_baseline(tmp_path):
-    import subprocess
-    import sys
-
-    import pandas as pd
-
     results, out = tmp_path / "results", tmp_path / "report"
     run_cli(results, "-m", "algo=proposed,fat", "M=2", *SMALL)
     for baseline, other in [("proposed", "fat"), ("fat", "proposed")]:
