@@ -15,7 +15,7 @@ blocks of observation noise drawn in NumPy (:mod:`shepherding.sensing`), so both
 ends add the very same numbers; without noise the kernel is handed no block at all.
 The per-shepherd helpers are inlined (``inline="always"``): at M = 10 the calls and
 their reference counting cost more than the work. Parameters travel as one float64
-array with a slot per name in MODEL_FIELDS; the algorithm as a small int array of its
+array with a slot per name in MODEL_FIELDS; the algorithm as a small tuple of ints from its
 row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`), never as a name. Equation
 numbers are the paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
 """
@@ -78,7 +78,7 @@ D1, D2, D3, D4 = _slot("d1"), _slot("d2"), _slot("d3"), _slot("d4")
 ALPHA, THETA, ALIGNMENT_SIGN = _slot("alpha"), _slot("theta"), _slot("alignment_sign")
 OTS_RADIUS, OTS_OFFSET = _slot("ots_radius"), _slot("ots_offset")
 
-# The rule array rule_codes makes from an Algorithm row, which the kernel branches on:
+# The rule tuple rule_codes makes from an Algorithm row, which the kernel branches on:
 # its target rule (a position in TARGET_RULES) and two flags.
 RULE_FIELDS = ("target", "weighted", "occluded_repulsion")
 TARGET, WEIGHTED, OCCLUDED = (RULE_FIELDS.index(f) for f in RULE_FIELDS)
@@ -99,14 +99,14 @@ def pack_model(params: Params) -> np.ndarray:
     return np.array([values[name] for name in MODEL_FIELDS], dtype=np.float64)
 
 
-def rule_codes(algorithm) -> np.ndarray:
-    """The rule array [len(RULE_FIELDS)] of an algorithm the fast path can run."""
+def rule_codes(algorithm) -> tuple[int, ...]:
+    """The rule (one int per RULE_FIELDS name) of an algorithm the fast path can run."""
     row = lookup(algorithm)
     if "fast" not in row.backends:
         raise ValueError(f"algorithm {row.name} runs on the reference back end only")
     codes = {name: int(getattr(row, name)) for name in RULE_FIELDS if name != "target"}
     codes["target"] = TARGET_RULES.index(row.target)
-    return np.array([codes[name] for name in RULE_FIELDS], dtype=np.int64)
+    return tuple(codes[name] for name in RULE_FIELDS)
 
 
 # --------------------------------------------------------------------------- operators
@@ -575,7 +575,7 @@ def scratch(N, M):
     return Scratch(np.empty((M, 2)), sheep_work(N), shepherd_work(N), view_work(N, M))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def advance(rule, model, world, prev_sheep_move, sheep_move, noise, work):
     """One synchronous step in place (Sections 2-3): u(t) into sheep_move and v(t) into
     work.shepherd_move, both from the world at t (u(t-1) = prev_sheep_move), then
