@@ -575,14 +575,49 @@ def scratch(N, M):
     return Scratch(np.empty((M, 2)), sheep_work(N), shepherd_work(N), view_work(N, M))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def advance(rule, model, world, prev_sheep_move, sheep_move, noise, work):
     """One synchronous step in place (Sections 2-3): u(t) into sheep_move and v(t) into
     work.shepherd_move, both from the world at t (u(t-1) = prev_sheep_move), then
     p += u and q += v. noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
     sheep, shepherds, present, moving = world
-    shepherd_move = work.shepherd_move
-    sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, work.sheep)
+    _advance(
+        rule,
+        model,
+        sheep,
+        shepherds,
+        present,
+        moving,
+        prev_sheep_move,
+        sheep_move,
+        noise,
+        work.shepherd_move,
+        work.sheep,
+        work.shepherds,
+        work.views,
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _advance(
+    rule,
+    model,
+    sheep,
+    shepherds,
+    present,
+    moving,
+    prev_sheep_move,
+    sheep_move,
+    noise,
+    shepherd_move,
+    sheep_scratch,
+    shepherd_scratch,
+    views,
+):
+    """:func:`advance` on the structures' parts. run_steps unpacks World and Scratch
+    once per call and calls this: taking their arrays out every step (even inlined)
+    costs about 0.2 us of reference counting, 5 % of a step at N = 50, M = 1."""
+    sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
     shepherd_moves(
         rule,
         sheep,
@@ -592,8 +627,8 @@ def advance(rule, model, world, prev_sheep_move, sheep_move, noise, work):
         noise,
         model,
         shepherd_move,
-        work.shepherds,
-        work.views,
+        shepherd_scratch,
+        views,
     )
     for i in range(sheep.shape[0]):
         sheep[i, 0] += sheep_move[i, 0]
@@ -649,7 +684,7 @@ def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travell
     move, speeds = np.zeros((N, 2)), np.empty(M)
     exact = np.empty((0, 0, 2))
     work = scratch(N, M)
-    shepherd_move = work.shepherd_move
+    shepherd_move, sheep_scratch, shepherd_scratch, views = work
     given_prev, swapped = prev_move, False
     steps, inside = first, 0
     while steps < stop:
@@ -659,7 +694,21 @@ def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travell
                 if remove:
                     present[k] = False
         step_noise = noise[steps - first] if noise.shape[0] > 0 else exact
-        advance(rule, model, world, prev_move, move, step_noise, work)
+        _advance(
+            rule,
+            model,
+            sheep,
+            shepherds,
+            present,
+            moving,
+            prev_move,
+            move,
+            step_noise,
+            shepherd_move,
+            sheep_scratch,
+            shepherd_scratch,
+            views,
+        )
         steps += 1
         for k in range(M):
             vx, vy = shepherd_move[k, 0], shepherd_move[k, 1]
