@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from shepherding import ALGORITHMS, PATTERNS, Params, initial_state, simulate, step
+from shepherding.placement import place_shepherds
 from shepherding.reference import in_goal
 
 P = Params()
@@ -233,3 +234,9 @@ def test_reference_trial_without_record_has_no_trajectory():
     params = P.replace(max_steps=5)
     result = simulate("ots", 2, "top_right", 1, params, backend="reference")
     assert result.trajectory is None and result.steps == 5 and not result.success
+
+
+def test_an_unknown_pattern_raises_instead_of_meaning_top_right():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="pattern='top_left' is not known: use one of"):
+        place_shepherds("top_left", 3, rng, Params())
