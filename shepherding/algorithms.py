@@ -87,6 +87,7 @@ class Algorithm:
 
 
 def _row(name, label, colour, marker, target, weighted, occluded, description, dashed=False):
+    """An Algorithm from one line of TABLE (its columns in the order they read best)."""
     return Algorithm(name, label, colour, marker, dashed, target, weighted, occluded, description)
 
 
