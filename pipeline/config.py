@@ -12,12 +12,23 @@ from pathlib import Path
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
+from pipeline import sensitivity
 from pipeline.trial_rows import TrialSpec
 from shepherding import Params
 from shepherding.choices import check_fault_count, check_trial
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-GROUPS = ("algo", "pattern", "executor", "sheep", "shepherd", "world", "experiment")
+GROUPS = (
+    "algo",
+    "pattern",
+    "executor",
+    "sheep",
+    "shepherd",
+    "world",
+    "experiment",
+    "sensitivity",
+    "study",
+)
 PARAM_GROUPS = ("sheep", "shepherd", "world")
 TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force")
 PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
@@ -65,7 +76,8 @@ def robustness_label(params: Params) -> list[str]:
 
 
 def trial_specs(cfg) -> list[TrialSpec]:
-    """Every trial of one job: its placements x seeds for one algorithm, M and Params."""
+    """Every trial of one job: its placements x seeds for one algorithm, M and Params, or
+    a sensitivity study's design points x placements x seeds (:mod:`pipeline.sensitivity`)."""
     algo, M = cfg.algo.name, cfg.M
     check_trial(algorithm=algo, M=M)
     _check_count("n_seeds", cfg.n_seeds, 1)
@@ -75,6 +87,8 @@ def trial_specs(cfg) -> list[TrialSpec]:
     patterns = list(cfg.pattern.names)
     for pattern in patterns:
         check_trial(pattern=pattern)
+    if sensitivity.is_study(cfg):
+        return sensitivity.job_specs(cfg, params, patterns)
     seeds = range(cfg.seed_offset, cfg.seed_offset + cfg.n_seeds)
     return [TrialSpec(algo, p, M, s, params) for p in patterns for s in seeds]
 
@@ -91,6 +105,7 @@ def preflight(argv: list[str]) -> None:
     for key, values in overrides.items():
         for value in values:
             _check_value(key, value)
+    sensitivity.check_overrides(overrides)
     defaults = OmegaConf.load(CONF_DIR / "config.yaml")
     if not any(overrides.get(ONLY_BELOW_M, [OmegaConf.select(defaults, ONLY_BELOW_M)])):
         for k in overrides.get("faults.count", [defaults.faults.count]):
@@ -107,8 +122,10 @@ def _preset_values(names) -> dict:
         flat = {
             k: [v]
             for k, v in _flatten(OmegaConf.to_container(preset)).items()
-            if not k.startswith("hydra.")
+            if not k.startswith("hydra.") and k != "defaults"
         }
+        for entry in OmegaConf.select(preset, "defaults", default=[]) or []:
+            flat |= {group.lstrip("/"): [choice] for group, choice in entry.items()}
         parser = OverridesParser.create()
         for key, text in sweep.items():
             o = parser.parse_override(f"{key}={text}")
@@ -129,8 +146,8 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 
 def _check_value(key: str, value) -> None:
     group, _, name = key.partition(".")
-    if group == "hydra":
-        return
+    if group == "hydra" or (group in ("sensitivity", "study") and name):
+        return  # hydra's own; sensitivity settings: sensitivity.check_overrides
     if not name:
         if group in GROUPS:
             _check_choice(group, value)
