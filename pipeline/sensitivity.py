@@ -24,6 +24,7 @@ import json
 import math
 import os
 import sys
+import warnings
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
@@ -52,7 +53,9 @@ SETTINGS = (
 LOWEST = {"base_samples": 2, "num_levels": 2, "seeds_per_point": 1}  # design_seed: 0
 MEASURES = ("success_rate", "completion_time", "path_length")
 STUDIES_DIR, DESIGN_FILE, RECORD_FILE = "sensitivity", "design.parquet", "study.json"
-N_RESAMPLES, LEVEL = 1000, 0.95
+# SALib's intervals are index -/+ z x (bootstrap standard error); 200 resamples estimate
+# a standard error well (Efron & Tibshirani 1993, sec. 6.4: 50-200 suffice).
+N_RESAMPLES, LEVEL = 200, 0.95
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 
@@ -440,14 +443,18 @@ def indices(
         return factors, pair_rows.assign(S2=np.nan, S2_conf=np.nan) if study.second_order else None
     from SALib.analyze import sobol
 
-    res = sobol.analyze(
-        study.problem(),
-        Y,
-        calc_second_order=study.second_order,
-        num_resamples=N_RESAMPLES,
-        conf_level=LEVEL,
-        seed=seed,
-    )
+    with warnings.catch_warnings():
+        # Constant model outputs within a bootstrap resample or one of Saltelli's subsets
+        # (a factor with no effect where it is varied) are expected, not a fault.
+        warnings.filterwarnings("ignore", "Constant values encountered", UserWarning)
+        res = sobol.analyze(
+            study.problem(),
+            Y,
+            calc_second_order=study.second_order,
+            num_resamples=N_RESAMPLES,
+            conf_level=LEVEL,
+            seed=seed,
+        )
     factors = factors.assign(**{n: np.asarray(res[n], dtype=float) for n in names})
     if not study.second_order:
         return factors, None

@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.report import figures
+from pipeline.report import sensitivity as sensitivity_section
 from pipeline.report.markdown import markdown_table, render
 from pipeline.report.select import (
     ABLATION_AXES,
@@ -35,6 +36,12 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
     """Write the tables, figures and summary.md into ``options.out_dir``."""
     out = Path(options.out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    n_read = len(trials)
+    trials, studied = sensitivity_section.section(trials, options.results_dir, out, progress)
+    if trials.empty:  # every trial belongs to a sensitivity study
+        text = f"# Shepherding report\n\n{n_read} trials, all in sensitivity studies.\n\n"
+        (out / "summary.md").write_text(text + "\n".join(studied), encoding="utf-8")
+        return
     progress(f"summarising {len(trials)} trials")
     summary, pairs = summarise(trials), paired(trials)
     summary.to_csv(out / "summary.csv", index=False)
@@ -50,10 +57,11 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         _fig1(trials, shown, options.fig1_M, out, progress),
         _ablation(summary, trials, setting, options.ablation_M, out, progress),
         *studies(summary, trials, setting, out, progress),
+        *studied,
     ]
     info = {
         "root": trials_root(options.results_dir),
-        "n_trials": len(trials),
+        "n_trials": n_read,
         "filter": f"filter: {options.filter_text()}",
         "versions": ", ".join(map(str, sorted(trials["model_version"].unique()))),
         "damaged": damaged,
