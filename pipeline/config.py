@@ -125,7 +125,8 @@ def _preset_values(names) -> dict:
             if not k.startswith("hydra.") and k != "defaults"
         }
         for entry in OmegaConf.select(preset, "defaults", default=[]) or []:
-            flat |= {group.lstrip("/"): [choice] for group, choice in entry.items()}
+            if not isinstance(entry, str):  # group: choice (not _self_)
+                flat |= {group.lstrip("/"): [choice] for group, choice in entry.items()}
         parser = OverridesParser.create()
         for key, text in sweep.items():
             o = parser.parse_override(f"{key}={text}")

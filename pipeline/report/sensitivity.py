@@ -196,7 +196,7 @@ def draw(shown: list, first: pd.DataFrame, path: Path) -> None:
             f"{first_study.n_points} points x {first_study.seeds_per_point} seeds a placement",
             fontsize=12,
         )
-        fig.savefig(path, dpi=DPI, bbox_inches="tight")
+        fig.savefig(path, dpi=DPI)  # constrained layout: no second, "tight" pass
 
 
 def _bars(ax, bars: pd.DataFrame, main: str, partner: str, title: str) -> None:
