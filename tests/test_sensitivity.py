@@ -267,25 +267,28 @@ def test_run_cli_runs_the_design_resumes_and_reuses_the_stored_design(tmp_path):
     assert ran_counts(run_cli(results, "-m", *SMALL_STUDY).stdout) == [1]
 
 
-def test_report_cli_analyses_a_finished_study_and_names_an_unfinished_one(tmp_path):
+def test_report_cli_analyses_finished_studies_and_names_an_unfinished_one(tmp_path):
+    """A Sobol' and a Morris study run through the CLI are analysed; a study whose design
+    is stored but only half of whose trials are is named, not analysed."""
     results = tmp_path / "results"
     run_cli(results, "-m", *SMALL_STUDY)
-    larger = [a for a in SMALL_STUDY if not a.startswith(("M=", "sensitivity.seeds"))]
-    run_cli(results, "-m", *larger, "M=10", "sensitivity.seeds_per_point=2")
-    # Half of the M = 10 study missing: named as unfinished, not analysed.
-    trials, _ = store.read_trials(results)
-    folder = store.partition_dir(results, "proposed", "top_right", 10)
-    for key in trials.loc[trials["M"] == 10, "trial_key"].iloc[::2]:
-        (folder / f"{key}.parquet").unlink()
+    run_cli(results, "-m", *SMALL_STUDY, "study=morris")  # 2 trajectories x 9 points
+    unfinished = dataclasses.replace(study(base=8, seeds=2), M=10)
+    specs = trial_specs(unfinished, stored_design(results, unfinished))
+    store_rows(results, [synthetic_row(spec, 1.0, 10, True) for spec in specs[::2]])
     proc = run_report(results, tmp_path / "report")
     table = pd.read_csv(tmp_path / "report" / "sensitivity.csv")
     assert set(table["M"]) == {3} and set(table["pattern"]) == {"top_right"}
-    assert len(table) == 3 * 8  # measures x factors
+    assert table.groupby("method").size().to_dict() == {"morris": 3 * 8, "sobol": 3 * 8}
     assert set(table["measure"]) == {"success_rate", "completion_time", "path_length"}
+    sobol, morris = (table[table["method"] == m] for m in ("sobol", "morris"))
+    assert sobol["ST"].notna().any() and sobol["mu_star"].isna().all()
+    assert morris["mu_star"].notna().all() and morris["ST"].isna().all()
     summary = (tmp_path / "report" / "summary.md").read_text()
-    assert "36 of 72 trials stored" in summary
-    assert (tmp_path / "report" / "sensitivity.png").stat().st_size > 10_000
-    assert "sensitivity.png" in proc.stderr
+    assert f"{len(specs) // 2} of {len(specs)} trials stored" in summary
+    for name in ("sensitivity.png", "sensitivity_morris.png"):
+        assert (tmp_path / "report" / name).stat().st_size > 10_000
+        assert f"drawing {name}" in proc.stderr
 
 
 @pytest.mark.parametrize(

@@ -39,7 +39,10 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
     n_read = len(trials)
     trials, studied = sensitivity_section.section(trials, options.results_dir, out, progress)
     if trials.empty:  # every trial belongs to a sensitivity study
-        text = f"# Shepherding report\n\n{n_read} trials, all in sensitivity studies.\n\n"
+        text = (
+            f"# Shepherding report\n\n{n_read} trials, all in sensitivity studies. "
+            f"Damaged trial files skipped: {len(damaged)}.\n\n"
+        )
         (out / "summary.md").write_text(text + "\n".join(studied), encoding="utf-8")
         return
     progress(f"summarising {len(trials)} trials")
