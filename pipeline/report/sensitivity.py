@@ -34,7 +34,7 @@ from pipeline.sensitivity import (
     study_trials,
     time_to_success,
 )
-from shepherding import PATTERNS
+from shepherding import PATTERNS, Params
 
 FIGURES = {"sobol": "sensitivity.png", "morris": "sensitivity_morris.png"}
 TABLES = ("sensitivity.csv", "sensitivity_s2.csv")
@@ -222,19 +222,23 @@ def _scatter(ax, study: Study, trials: pd.DataFrame, time: pd.DataFrame, main, w
     factor = ranked["factor"].iloc[0] if len(ranked) else study.names[0]
     won = trials["success"].to_numpy(bool)
     steps = time_to_success(trials)
-    for mask, colour, label in ((won, "#1f77b4", "success"), (~won, "#d62728", "failure")):
+    x = trials[factor].to_numpy()
+    kinds = ((won, "#1f77b4", 3, "success"), (~won, "#d62728", 9, "failure"))
+    for mask, colour, size, label in kinds:
         ax.scatter(
-            trials[factor].to_numpy()[mask],
+            x[mask],
             steps[mask],
-            s=3,
-            alpha=0.35,
+            s=size,
+            alpha=0.4,
             color=colour,
             linewidths=0,
-            label=f"{label} ({mask.sum()})",
+            label=f"{label} ({mask.sum()} trials)",
             rasterized=True,
         )
+    paper = getattr(Params(), factor)
+    ax.axvline(paper, color="black", linestyle="--", linewidth=1, label="paper's value")
     ax.set_xlabel(factor)
-    ax.set_ylabel("time to success (steps)", fontsize=9)
+    ax.set_ylabel("time to success (steps; failures at max_steps)", fontsize=9)
     ax.set_title(f"{where}: most influential on time", fontsize=10)
     ax.legend(fontsize=8, loc="upper right", markerscale=4)
 
