@@ -11,7 +11,9 @@ ablation heatmaps (default: the M whose proposed trials span most alpha x d4 pai
 Writes summary.csv, summary.md, paired.csv, fig2_performance.png, fig1_trajectories.png
 and, when the proposed trials vary both alpha and d4, ablation.png into out_dir; and the
 robustness studies' resilience.png, noise.png and flock_size.png when the trials vary
-the number of failing shepherds, the sensing noise or the flock size.
+the number of failing shepherds, the sensing noise or the flock size; and, for the
+sensitivity studies stored under results_dir/sensitivity/, sensitivity.csv,
+sensitivity_s2.csv and sensitivity.png (their trials are not summary cells).
 """
 
 from __future__ import annotations
