@@ -96,6 +96,8 @@ def section(trials: pd.DataFrame, results_dir, out: Path, progress) -> tuple[pd.
                 analyses.append((study, design, pattern, rows))
             else:
                 missing.append((study, pattern, len(rows), expected))
+    order = {p: i for i, p in enumerate(PATTERNS)}
+    analyses.sort(key=lambda a: (a[0].method, a[0].algo, a[0].M, order[a[2]], a[0].id))
     progress(f"computing sensitivity indices of {len(analyses)} analyses")
     first, pairs = _tables(analyses)
     first.to_csv(out / "sensitivity.csv", index=False)
@@ -151,8 +153,9 @@ def _tables(analyses) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 
 def _figure_study(analyses, method: str) -> list:
-    """The analyses of one study per M for the figure: among the stored studies of
-    ``method`` that differ only in M, the family with the most analysed trials."""
+    """The analyses of one study per M for the figure (in the order given): among the
+    stored studies of ``method`` that differ only in M, the family with the most analysed
+    trials."""
     families = {}
     for item in analyses:
         study = item[0]
@@ -161,9 +164,7 @@ def _figure_study(analyses, method: str) -> list:
             families.setdefault(key, []).append(item)
     if not families:
         return []
-    best = max(families.values(), key=lambda items: sum(len(i[3]) for i in items))
-    order = {p: i for i, p in enumerate(PATTERNS)}
-    return sorted(best, key=lambda i: (i[0].M, order[i[2]]))
+    return max(families.values(), key=lambda items: sum(len(i[3]) for i in items))
 
 
 def draw(shown: list, first: pd.DataFrame, path: Path) -> None:
