@@ -27,11 +27,14 @@ seed_offset: 0
 results_dir: results
 force: false
 
+# Hydra's own records (each job's config, overrides and log) go to the user's cache dir
+# ($XDG_CACHE_HOME or ~/.cache, else the temp dir)/shepherding/hydra, never into the
+# store, so a read-only store stays usable; set hydra.run.dir / hydra.sweep.dir to move them.
 hydra:
   run:
-    dir: ${results_dir}/hydra/run/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${hydra_records:}/run/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: ${results_dir}/hydra/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${hydra_records:}/multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
   job:
     chdir: false

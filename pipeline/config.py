@@ -7,6 +7,8 @@ before any trial runs: :func:`preflight` checks every value a multirun will take
 from __future__ import annotations
 
 import dataclasses
+import os
+import tempfile
 from pathlib import Path
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -14,7 +16,7 @@ from omegaconf import OmegaConf
 
 from pipeline.trial_rows import TrialSpec
 from shepherding import Params
-from shepherding.choices import check_fault_count, check_trial
+from shepherding.choices import PATTERNS, check_fault_count, check_trial
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 GROUPS = ("algo", "pattern", "executor", "sheep", "shepherd", "world", "experiment")
@@ -29,6 +31,7 @@ ROBUSTNESS = {
     "noise.sigma": "noise_sigma",
 }
 ONLY_BELOW_M = "faults.only_below_M"
+LARGEST_SEED = 2**63 - 1  # the store's seed column is int64
 
 
 def group_options(group: str) -> list[str]:
@@ -67,23 +70,27 @@ def robustness_label(params: Params) -> list[str]:
 def trial_specs(cfg) -> list[TrialSpec]:
     """Every trial of one job: its placements x seeds for one algorithm, M and Params."""
     algo, M = cfg.algo.name, cfg.M
-    check_trial(algorithm=algo, M=M)
+    check_trial(algorithm=algo)
+    _check_m(M)
     _check_count("n_seeds", cfg.n_seeds, 1)
     _check_count("seed_offset", cfg.seed_offset, 0)
+    _check_last_seed(cfg.seed_offset, cfg.n_seeds)
     params = params_from_cfg(cfg)
     _check_faults(params.fault_count, M)
     patterns = list(cfg.pattern.names)
-    for pattern in patterns:
-        check_trial(pattern=pattern)
+    _check_patterns(patterns)
     seeds = range(cfg.seed_offset, cfg.seed_offset + cfg.n_seeds)
     return [TrialSpec(algo, p, M, s, params) for p in patterns for s in seeds]
 
 
-def preflight(argv: list[str]) -> None:
+def preflight(argv: list[str]) -> dict[str, list]:
     """Check every value of the command line's overrides, and of any +experiment preset,
-    one by one, so a bad value in a sweep stops the run before its first trial."""
+    one by one, so a bad value in a sweep stops the run before its first trial; returns
+    {key: every value it takes}. Hydra's own flags (-m, --cfg job, --info) and its
+    hydra/... groups and hydra.* keys are left to Hydra."""
     overrides = {}
-    for o in OverridesParser.create().parse_overrides([a for a in argv if "=" in a]):
+    ours = [a for a in argv if "=" in a and not a.startswith("-")]
+    for o in OverridesParser.create().parse_overrides(ours):
         values = list(o.sweep_iterator()) if o.is_sweep_override() else [o.value()]
         if o.key_or_group == "experiment":
             overrides = {**_preset_values(values), **overrides}
@@ -96,6 +103,11 @@ def preflight(argv: list[str]) -> None:
         for k in overrides.get("faults.count", [defaults.faults.count]):
             for M in overrides.get("M", [defaults.M]):
                 _check_faults(k, M)
+    offsets = overrides.get("seed_offset", [defaults.seed_offset])
+    _check_last_seed(max(offsets), max(overrides.get("n_seeds", [defaults.n_seeds])))
+    for results_dir in overrides.get("results_dir", [defaults.results_dir]):
+        _check_results_dir(results_dir)
+    return overrides
 
 
 def _preset_values(names) -> dict:
@@ -129,13 +141,13 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 
 def _check_value(key: str, value) -> None:
     group, _, name = key.partition(".")
-    if group == "hydra":
+    if group == "hydra" or group.startswith("hydra/"):
         return
     if not name:
         if group in GROUPS:
             _check_choice(group, value)
         elif group == "M":
-            check_trial(M=value)
+            _check_m(value)
         elif group == "n_seeds":
             _check_count(group, value, 1)
         elif group == "seed_offset":
@@ -157,6 +169,8 @@ def _check_value(key: str, value) -> None:
         raise ValueError(f"{key!r} is not a setting: {group} has {allowed}")
     elif key == "algo.name":
         check_trial(algorithm=value)
+    elif key == "pattern.names":
+        _check_patterns(value)
     elif group == "executor" and name in ("n_jobs", "batch_size", "n_workers"):
         _check_count(key, value, 1)
     elif key == "executor.timeout" and not (isinstance(value, int | float) and value > 0):
@@ -203,6 +217,53 @@ def _check_param_name(group: str, name: str) -> None:
         raise ValueError(
             f"{group}.{name} is not a model parameter: {group} has {', '.join(allowed)}"
         )
+
+
+def _check_m(M) -> None:
+    if M is None:
+        raise ValueError("M=null is not allowed: need a whole number of shepherds >= 1")
+    check_trial(M=M)
+
+
+def _check_patterns(names) -> None:
+    if not isinstance(names, list | tuple) or not names:
+        raise ValueError(
+            f"pattern.names={names!r} is not allowed: need a list of one or more of "
+            + ", ".join(PATTERNS)
+        )
+    for name in names:
+        check_trial(pattern=name)
+
+
+def _check_last_seed(seed_offset, n_seeds) -> None:
+    """Seeds are stored as int64: the last one, seed_offset + n_seeds - 1, must fit."""
+    if isinstance(seed_offset, int) and isinstance(n_seeds, int):
+        last = seed_offset + n_seeds - 1
+        if last > LARGEST_SEED:
+            raise ValueError(
+                f"seed_offset={seed_offset} n_seeds={n_seeds} is not allowed: the last seed "
+                f"{last} exceeds {LARGEST_SEED}, the largest the store holds"
+            )
+
+
+def _check_results_dir(value) -> None:
+    """A folder name that is, or can become, a folder (whether it takes writes is only
+    asked when a job has trials to run: a complete read-only store is fine)."""
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(f"results_dir={value!r} is not allowed: give a folder")
+    path = Path(value).absolute()
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if existing == path and path.is_dir():
+        return
+    if not existing.is_dir():
+        raise ValueError(f"results_dir={value!r} is not allowed: {existing} is not a folder")
+    try:  # can a folder be made here? (made and removed at once: nothing is left)
+        os.rmdir(tempfile.mkdtemp(dir=existing, prefix=".shepherding-probe-"))
+    except OSError as err:
+        raise ValueError(
+            f"results_dir={value!r} is not allowed: no folder can be made in {existing} "
+            f"({err.strerror.lower()})"
+        ) from None
 
 
 def _check_count(name: str, value, low: int) -> None:

@@ -5,11 +5,50 @@ from __future__ import annotations
 
 import atexit
 import functools
+import math
+import time
 from collections.abc import Iterator
 
 import joblib
 
 from pipeline.trial_rows import TrialSpec, trial_rows
+
+HEARTBEAT_S = 1.0  # how often a dask sweep checks that its scheduler and workers are there
+RESULT_FIELDS = ("steps", "path_length", "sheep_in_goal")
+
+
+class ExecutorLostError(Exception):
+    """The dask scheduler, or every worker, went away mid-sweep (message names which)."""
+
+
+def checked(results: Iterator[list[dict]]) -> Iterator[list[dict]]:
+    """``results`` with every row checked finite before it can be stored: a NaN or an
+    infinity (e.g. from shepherd.d4=1e308 overflowing) is an error naming the trial."""
+    for rows in results:
+        for row in rows:
+            for field in RESULT_FIELDS:
+                value = row[field]
+                if not math.isfinite(value):
+                    raise ValueError(
+                        f"trial algo={row['algo']} pattern={row['pattern']} M={row['M']} "
+                        f"seed={row['seed']} gave {field}={value}: its parameters overflow "
+                        "the model (nothing of it was stored); use smaller values"
+                    )
+        yield rows
+
+
+def shutdown() -> None:
+    """End every worker this process started (joblib's loky pool, dask clients), so an
+    interrupted or failed sweep leaves no process computing behind it."""
+    from joblib.externals.loky import reusable_executor
+
+    executor = reusable_executor._executor  # the pool joblib's loky backend reuses, if any
+    if executor is not None:
+        executor.shutdown(wait=False, kill_workers=True)
+    if dask_client.cache_info().currsize:
+        for client in _clients:
+            client.close(timeout=2)
+        dask_client.cache_clear()
 
 
 def batches(specs: list[TrialSpec], batch_size: int, workers: int) -> list[list[TrialSpec]]:
@@ -44,15 +83,51 @@ def run_dask(
     client = dask_client(address, n_workers, timeout)
     workers = max(1, len(client.scheduler_info()["workers"]))
     futures = client.map(trial_rows, batches(specs, batch_size, workers), pure=False)
-    return _as_completed(futures)
+    return _as_completed(client, futures, timeout)
 
 
-def _as_completed(futures) -> Iterator[list[dict]]:
-    from distributed import as_completed
+def _as_completed(client, futures, timeout: float) -> Iterator[list[dict]]:
+    """Finished batches as they arrive. Every HEARTBEAT_S without one, check that the
+    scheduler answers and has a worker; ExecutorLostError once either has been missing for
+    ``timeout`` s (dask itself would wait forever for a worker, and hands back a lost
+    scheduler's futures as cancelled)."""
+    from distributed import wait
 
-    for future, rows in as_completed(futures, with_results=True):
-        future.release()
-        yield rows
+    pending, seen = set(futures), time.monotonic()
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=HEARTBEAT_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        for future in done:
+            if future.status == "finished":
+                rows = future.result()
+                future.release()
+                yield rows
+            elif future.status == "error":
+                future.result()  # raises the task's own exception
+            else:
+                raise ExecutorLostError(f"dask scheduler {_where(client)} was lost mid-sweep")
+        problem = _health(client)
+        if problem is None:
+            seen = time.monotonic()
+        elif time.monotonic() - seen > timeout:
+            raise ExecutorLostError(f"dask scheduler {_where(client)} {problem} for {timeout:g} s")
+
+
+def _health(client) -> str | None:
+    """None while the scheduler is connected and has a worker, else what is wrong."""
+    if client.status != "running":
+        return "is unreachable"
+    try:
+        workers = client.sync(client._update_scheduler_info, n_workers=-1, callback_timeout=2)
+    except (OSError, TimeoutError):
+        return "is unreachable"
+    return None if workers.get("workers") else "has no workers"
+
+
+def _where(client) -> str:
+    return client.scheduler.address if client.scheduler is not None else "(unknown address)"
 
 
 @functools.cache
@@ -85,4 +160,8 @@ def dask_client(address: str | None, n_workers: int, timeout: float):
                 f"{timeout:g} s: start a dask scheduler there or fix the address"
             ) from err
     atexit.register(client.close)
+    _clients.append(client)
     return client
+
+
+_clients: list = []

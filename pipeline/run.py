@@ -11,18 +11,32 @@ from __future__ import annotations
 
 import datetime
 import functools
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import hydra
-from tqdm import tqdm
+from omegaconf import OmegaConf
 
 import shepherding
-from pipeline import store
+from pipeline import console, executors, store
 from pipeline.config import preflight, robustness_label, skip_note, trial_specs
-from pipeline.executors import run_dask, run_local
+from pipeline.executors import ExecutorLostError, checked, run_dask, run_local
+from pipeline.stopping import (
+    Interrupted,
+    Tally,
+    cannot_write_line,
+    interrupted_line,
+    signals_raise_interrupted,
+    write_error,
+)
+
+
+class CannotWriteError(Exception):
+    """The store refuses writes and this job has trials to run (message: the one line)."""
 
 
 def run_job(cfg) -> dict:
@@ -46,16 +60,20 @@ def run_job(cfg) -> dict:
     for path in damaged:
         print(f"damaged trial file {path}: recomputing", file=sys.stderr)
     todo = [s for s in specs if cfg.force or s.key not in stored]
-    label = " ".join([f"{cfg.algo.name} M={cfg.M}", *robustness_label(specs[0].params)])
-    results = _execute(todo, cfg.executor)
-    with tqdm(total=len(todo), desc=label, unit="trial", file=sys.stderr, disable=not todo) as bar:
+    label = console.job_label(cfg.algo.name, cfg.M, robustness_label(specs[0].params))
+    if todo:
+        _check_writable(results_dir, next(iter(folders.values())), len(todo))
+    results = checked(_execute(todo, cfg.executor))
+    with console.progress_bar(len(todo), label, disable=not todo) as bar:
         written = {pattern: [] for pattern in folders}
         try:
             for rows in results:
                 for row in rows:
                     row = {**row, **_provenance()}
                     store.write_trial(results_dir, row)
+                    Tally.stored += 1
                     written[row["pattern"]].append(row)
+                console.clear_postfix(bar)
                 bar.update(len(rows))
         finally:
             for pattern, rows in written.items():
@@ -71,6 +89,20 @@ def run_job(cfg) -> dict:
         f"{counts['stored']} already stored; results in {store.trials_root(results_dir)}"
     )
     return counts
+
+
+def _check_writable(results_dir: Path, folder: Path, missing: int) -> None:
+    """Before any trial is computed: can this store take a new file? (A complete store
+    on a read-only disk is fine; one with trials still to run fails here, in one line.)"""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder, prefix=store.TEMP_PREFIX):
+            pass
+    except OSError as err:
+        if write_error(err) is None:
+            raise
+        line = cannot_write_line(store.trials_root(results_dir), err, missing)
+        raise CannotWriteError(line) from None
 
 
 def _execute(todo, executor):
@@ -106,22 +138,57 @@ def _git_commit() -> str | None:
     return out.stdout.strip() or None
 
 
+def hydra_records() -> str:
+    """Where Hydra keeps its records (conf/config.yaml's ${hydra_records:}): the user's
+    cache dir, or the temp dir when that cannot be made."""
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    for root in (cache, Path(tempfile.gettempdir())):
+        try:
+            (root / "shepherding" / "hydra").mkdir(parents=True, exist_ok=True)
+        except OSError:
+            continue
+        return str(root / "shepherding" / "hydra")
+    return str(Path(tempfile.gettempdir()) / "shepherding" / "hydra")
+
+
+OmegaConf.register_new_resolver("hydra_records", hydra_records, replace=True)
+_jobs_run = 0  # Hydra jobs started; 0 after --cfg, --info, --help (then no "done in" line)
+
+
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def _hydra_job(cfg) -> None:
+    """One Hydra job; every way it can fail becomes one line and a non-zero exit (a
+    SystemExit passes through Hydra untouched, so the remaining jobs never start)."""
+    global _jobs_run
+    _jobs_run += 1
     try:
         run_job(cfg)
-    except ValueError as err:
+    except (ValueError, CannotWriteError) as err:
         sys.exit(f"error: {err}")
+    except ExecutorLostError as err:
+        sys.exit(f"error: {err}; {Tally.stored} trials stored, rerun to continue")
+    except OSError as err:
+        if write_error(err) is None:
+            raise
+        sys.exit(cannot_write_line(store.trials_root(cfg.results_dir), err))
 
 
 def main() -> None:
     start = time.perf_counter()
-    try:
-        preflight(sys.argv[1:])
-    except ValueError as err:
-        sys.exit(f"error: {err}")
-    _hydra_job()
-    print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    with signals_raise_interrupted():
+        try:
+            os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))
+            _hydra_job()
+        except ValueError as err:  # preflight's, or Hydra's own refusal of its arguments
+            sys.exit(f"error: {err}")
+        except Interrupted as stop:
+            executors.shutdown()
+            print(interrupted_line(), file=sys.stderr, flush=True)
+            sys.exit(stop.exit_code)
+        finally:
+            executors.shutdown()
+    if _jobs_run:
+        print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ stored is recomputed.
 from __future__ import annotations
 
 import dataclasses
+import errno
 import os
 import warnings
 from pathlib import Path
@@ -72,9 +73,19 @@ def write_trial(results_dir, row: dict) -> Path:
     table = pa.Table.from_pylist([{k: row[k] for k in FILE_SCHEMA.names}], schema=FILE_SCHEMA)
     final = folder / f"{row['trial_key']}.parquet"
     temp = folder / f"{TEMP_PREFIX}{os.getpid()}-{final.name}.part"
-    pq.write_table(table, temp, write_page_checksum=True)
-    os.replace(temp, final)
+    _write_then_rename(lambda: pq.write_table(table, temp, write_page_checksum=True), temp, final)
     return final
+
+
+def _write_then_rename(write, temp: Path, final: Path) -> None:
+    """write() to ``temp``, then rename it to ``final``; a failed or interrupted write
+    (disk full, Ctrl-C) removes ``temp``, so nothing partial is left."""
+    try:
+        write()
+        os.replace(temp, final)
+    except BaseException:
+        temp.unlink(missing_ok=True)
+        raise
 
 
 def remove_temporaries(folder: Path) -> None:
@@ -105,12 +116,8 @@ def write_cache(results_dir, folder: Path, rows: pd.DataFrame) -> None:
     target = cache_path(results_dir, folder)
     target.parent.mkdir(parents=True, exist_ok=True)
     temp = target.with_name(f"{TEMP_PREFIX}{os.getpid()}-{target.name}.part")
-    pq.write_table(
-        pa.Table.from_pandas(rows, schema=_CACHE_SCHEMA, preserve_index=False),
-        temp,
-        write_page_checksum=True,
-    )
-    os.replace(temp, target)
+    table = pa.Table.from_pandas(rows, schema=_CACHE_SCHEMA, preserve_index=False)
+    _write_then_rename(lambda: pq.write_table(table, temp, write_page_checksum=True), temp, target)
 
 
 def cache_path(results_dir, folder: Path) -> Path:
@@ -157,7 +164,13 @@ def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]
     new_rows = [pa.concat_tables(new_tables).to_pandas()] if new_tables else []
     rows = pd.concat([fresh, *new_rows], ignore_index=True) if new_rows else fresh
     if new_rows or len(fresh) != len(cached):
-        write_cache(results_dir, folder, rows)
+        try:
+            write_cache(results_dir, folder, rows)
+        except PermissionError:  # a read-only store: the verified rows live in memory only
+            pass
+        except OSError as err:
+            if err.errno != errno.EROFS:
+                raise
     return rows.drop(columns=list(_FILE_STAT)), damaged
 
 

@@ -1,0 +1,78 @@
+"""How a sweep stops early, in one line: a signal (Ctrl-C, a batch scheduler's SIGTERM),
+a full or read-only disk, or a lost dask scheduler.
+
+Every trial written before the stop is complete and stays stored (the store writes
+atomically), so the same command, run again, computes only what is missing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import signal
+from collections.abc import Iterator
+
+# errno -> how the one line says it
+WRITE_ERRORS = {
+    errno.ENOSPC: "no space left on device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "read-only file system",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+}
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived. A BaseException, like KeyboardInterrupt, so no
+    ``except Exception`` (Hydra's, joblib's) swallows it on its way to ``main``."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.exit_code = 128 + signum  # the shell's convention: 130 for SIGINT, 143 for SIGTERM
+
+
+class Tally:
+    """Trials stored by this command so far (the number the one-line stops report)."""
+
+    stored = 0
+
+
+@contextlib.contextmanager
+def signals_raise_interrupted() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread;
+    a second signal while stopping is ignored, so the clean-up is not cut short."""
+
+    def handler(signum, frame):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        raise Interrupted(signum)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def write_error(err: OSError) -> str | None:
+    """'no space left on device' etc. for an OSError that says the disk refuses writes,
+    else None (pyarrow's OSErrors carry the errno but no file name)."""
+    return WRITE_ERRORS.get(err.errno)
+
+
+def interrupted_line() -> str:
+    return f"interrupted: {Tally.stored} trials stored, rerun the same command to continue"
+
+
+def cannot_write_line(where, err: OSError, missing: int | None = None) -> str:
+    """The one line for a store that refuses a write."""
+    reason = write_error(err)
+    if err.errno in (errno.ENOSPC, errno.EDQUOT):
+        stored = f"{Tally.stored} trials stored"
+        return f"error: cannot write {where}: {reason}; {stored}, rerun to continue"
+    todo = "" if missing is None else f", {missing} still to run"
+    return (
+        f"error: cannot write {where}: {reason}; {Tally.stored} trials stored{todo}: "
+        "make the store writable or choose another results_dir"
+    )
