@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import sys
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import pandas as pd
 
 from pipeline.report import figures
 from pipeline.report.markdown import markdown_table, render
+from pipeline.report.output import ReportOutput, report_output
 from pipeline.report.select import (
     ABLATION_AXES,
     at_setting,
@@ -32,18 +34,31 @@ SETTING_RULE = (
 
 
 def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
-    """Write the tables, figures and summary.md into ``options.out_dir``."""
-    out = Path(options.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write the tables, figures and summary.md into ``options.out_dir``, as one unit
+    (:mod:`pipeline.report.output`)."""
+    covers = {
+        "results_dir": str(trials_root(options.results_dir)),
+        "filter": options.filter_text(),
+        "n_trials": len(trials),
+        "trial_keys_sha256": hashlib.sha256(
+            "\n".join(sorted(trials["trial_key"])).encode()
+        ).hexdigest(),
+        "damaged_files_skipped": len(damaged),
+    }
+    with report_output(options.out_dir, covers) as out:
+        _build(trials, damaged, options, progress, out)
+
+
+def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
     progress(f"summarising {len(trials)} trials")
     summary, pairs = summarise(trials), paired(trials)
-    summary.to_csv(out / "summary.csv", index=False)
-    pairs.to_csv(out / "paired.csv", index=False)
+    summary.to_csv(out.path("summary.csv"), index=False)
+    pairs.to_csv(out.path("paired.csv"), index=False)
     setting = figure_setting(trials)
     shown = at_setting(trials, setting)
     note = f"model_version {shown['model_version'].max()}; parameters: {departures(shown)}"
     progress("drawing fig2_performance.png")
-    figures.fig2_performance(at_setting(summary, setting), out / "fig2_performance.png", note)
+    figures.fig2_performance(at_setting(summary, setting), out.path("fig2_performance.png"), note)
     notes = [
         SETTING_RULE,
         f"- `fig2_performance.png`: {note}.\n",
@@ -60,10 +75,10 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         "varying": varying_params(trials),
         "figures": notes,
     }
-    (out / "summary.md").write_text(render(info, summary, pairs), encoding="utf-8")
+    out.write_text("summary.md", render(info, summary, pairs))
 
 
-def _fig1(trials, shown, requested, out: Path, progress) -> str:
+def _fig1(trials, shown, requested, out: ReportOutput, progress) -> str:
     """Re-simulate the quickest successful trial per placement x algorithm and draw them."""
     M = choose_fig1_m(trials, requested)
     chosen = quickest(shown[shown["M"] == M])
@@ -94,7 +109,7 @@ def _fig1(trials, shown, requested, out: Path, progress) -> str:
     algos = [a for a in ALGORITHMS if a in set(trials["algo"])]
     first = shown.iloc[0]
     goal = (first["goal_x"], first["goal_y"])
-    target = out / "fig1_trajectories.png"
+    target = out.path("fig1_trajectories.png")
     figures.fig1_trajectories(replays, patterns, algos, goal, first["goal_radius"], M, target)
     columns = ["algo", "pattern", "M", "seed", "stored steps", "re-run steps", "reproduced"]
     table = ordered(pd.DataFrame(rows, columns=columns), ["pattern", "algo"])
@@ -106,13 +121,11 @@ def _fig1(trials, shown, requested, out: Path, progress) -> str:
     )
 
 
-def _ablation(summary, trials, setting, requested, out: Path, progress) -> str:
+def _ablation(summary, trials, setting, requested, out: ReportOutput, progress) -> str:
     """Heatmaps over alpha x d4 for the proposed rule, when both vary; else no file."""
-    target = out / "ablation.png"
     proposed = at_setting(trials[trials["algo"] == PROPOSED], setting, free=ABLATION_AXES)
     M = choose_ablation_m(proposed, requested)
     if M is None:
-        target.unlink(missing_ok=True)
         return "- `ablation.png`: not made: no M has proposed trials varying both alpha and d4.\n"
     progress(f"drawing ablation.png (M={M})")
     cells = summary[(summary["algo"] == PROPOSED) & (summary["M"] == M)]
@@ -122,7 +135,7 @@ def _ablation(summary, trials, setting, requested, out: Path, progress) -> str:
         f"model_version {shown['model_version'].max()}; other parameters: "
         f"{departures(shown, skip=ABLATION_AXES)}"
     )
-    figures.ablation(cells, target, M, note)
+    figures.ablation(cells, out.path("ablation.png"), M, note)
     return (
         f"- `ablation.png`: proposed rule, M = {M} (`ablation_M=`; default the M with the most "
         f"alpha x d4 pairs), {note}.\n"

@@ -1,7 +1,7 @@
 """``python -m pipeline.report``: tables and figures from the stored trials (never re-runs
 the sweep; only Fig. 1's few quickest trials are re-simulated to draw their paths).
 
-    python -m pipeline.report [results_dir=results] [out_dir=reports]
+    python -m pipeline.report [results_dir=results] [out_dir=<results_dir>/report]
                               [algo=proposed,fat] [pattern=top_right] [M=1,3]
                               [fig1_M=5] [ablation_M=5]
 
@@ -11,11 +11,14 @@ ablation heatmaps (default: the M whose proposed trials span most alpha x d4 pai
 Writes summary.csv, summary.md, paired.csv, fig2_performance.png, fig1_trajectories.png
 and, when the proposed trials vary both alpha and d4, ablation.png into out_dir; and the
 robustness studies' resilience.png, noise.png and flock_size.png when the trials vary
-the number of failing shepherds, the sensing noise or the flock size.
+the number of failing shepherds, the sensing noise or the flock size. The files are
+replaced as one unit, and report-manifest.json names them and the trials they cover
+(the committed study is rebuilt with out_dir=reports).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 import warnings
@@ -23,10 +26,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline import store
+from pipeline.stopping import Interrupted, signals_raise_interrupted, write_error
 from shepherding import ALGORITHMS, PATTERNS
 
 KEYS = ("results_dir", "out_dir", "algo", "pattern", "M", "fig1_M", "ablation_M")
-BAD_ARGUMENT, NOTHING_STORED = 2, 1
+BAD_ARGUMENT, NOTHING_STORED, WRITE_FAILED = 2, 1, 1
 
 
 class ReportError(Exception):
@@ -40,7 +44,7 @@ class ReportError(Exception):
 @dataclass(frozen=True)
 class Options:
     results_dir: Path = Path("results")
-    out_dir: Path = Path("reports")
+    out_dir: Path | None = None  # default: <results_dir>/report
     algo: tuple[str, ...] | None = None
     pattern: tuple[str, ...] | None = None
     M: tuple[int, ...] | None = None
@@ -69,7 +73,10 @@ def parse_args(argv: list[str]) -> Options:
         if key in values:
             raise ReportError(f"{key} is given twice", BAD_ARGUMENT)
         values[key] = _value(key, text)
-    return Options(**values)
+    options = Options(**values)
+    if options.out_dir is None:
+        options = dataclasses.replace(options, out_dir=options.results_dir / "report")
+    return options
 
 
 def _value(key: str, text: str):
@@ -157,15 +164,30 @@ def main(argv: list[str] | None = None) -> int:
     if any(a in ("-h", "--help") for a in argv):
         print(__doc__)
         return 0
+    options = None
     try:
-        options = parse_args(argv)
-        trials, damaged = load(options)
-        check_choices(options, trials)
-        from pipeline.report.build import build
+        with signals_raise_interrupted():
+            options = parse_args(argv)
+            trials, damaged = load(options)
+            check_choices(options, trials)
+            from pipeline.report.build import build
 
-        build(trials, damaged, options, progress)
+            build(trials, damaged, options, progress)
     except ReportError as err:
         print(f"error: {err}", file=sys.stderr)
         return err.code
+    except Interrupted as stop:
+        kept = "" if options is None else f"; {options.out_dir} holds the previous report"
+        print(f"interrupted: report not written{kept}", file=sys.stderr)
+        return stop.exit_code
+    except OSError as err:
+        if write_error(err) is None or options is None:
+            raise
+        print(
+            f"error: cannot write {options.out_dir}: {write_error(err)}; the previous "
+            "report there is unchanged (give a writable out_dir=)",
+            file=sys.stderr,
+        )
+        return WRITE_FAILED
     progress(f"done in {time.perf_counter() - start:.1f} s; wrote {options.out_dir}")
     return 0

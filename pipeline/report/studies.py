@@ -11,7 +11,6 @@ trials are stored with mode "freeze"), so it starts the line of every mode.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import pandas as pd
 
@@ -41,17 +40,16 @@ STUDIES = (
 )
 
 
-def studies(summary: pd.DataFrame, trials: pd.DataFrame, setting: dict, out: Path, progress):
-    """Draw every study the trials vary; returns summary.md's note for each."""
+def studies(summary: pd.DataFrame, trials: pd.DataFrame, setting: dict, out, progress):
+    """Draw every study the trials vary into ``out`` (a :class:`ReportOutput`); returns
+    summary.md's note for each."""
     return [_study(s, summary, trials, setting, out, progress) for s in STUDIES]
 
 
-def _study(study: Study, summary, trials, setting, out: Path, progress) -> str:
-    target = out / study.file
+def _study(study: Study, summary, trials, setting, out, progress) -> str:
     free = (study.axis, *study.free)
     shown = at_setting(trials, setting, free=free)
     if shown[study.axis].nunique() < 2:
-        target.unlink(missing_ok=True)
         return f"- `{study.file}`: not made: no trials vary {study.axis} at the figure setting.\n"
     progress(f"drawing {study.file}")
     cells = at_setting(summary, setting, free=free)
@@ -65,7 +63,7 @@ def _study(study: Study, summary, trials, setting, out: Path, progress) -> str:
     note = f"model_version {shown['model_version'].max()}; other parameters: " + departures(
         shown, skip=free
     )
-    figures.study(panels, study.axis, study.xlabel, target, f"{title}\n{note}")
+    figures.study(panels, study.axis, study.xlabel, out.path(study.file), f"{title}\n{note}")
     return f"- `{study.file}`: {title}; one line per algorithm and M{shared}; {note}.\n"
 
 
