@@ -26,6 +26,13 @@ noise:
 seed_offset: 0
 results_dir: results
 force: false
+# Start-up guards (pipeline/budget.py): a sweep of more than budget.trial_steps (trials x
+# world.max_steps, a step of N sheep and M shepherds counting ((N + M) / 55)^2, so the
+# paper's flock at M = 5 counts 1; 1e9 is about 8 CPU-hours) runs only with confirm=true.
+# A sweep whose largest trial does not fit in memory is refused.
+budget:
+  trial_steps: 1.0e9
+confirm: false
 
 # Hydra's own records (each job's config, overrides and log) go to the user's cache dir
 # ($XDG_CACHE_HOME or ~/.cache, else the temp dir)/shepherding/hydra, never into the

@@ -7,6 +7,7 @@ before any trial runs: :func:`preflight` checks every value a multirun will take
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -14,6 +15,7 @@ from pathlib import Path
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
+from pipeline import budget
 from pipeline.trial_rows import TrialSpec
 from shepherding import Params
 from shepherding.choices import PATTERNS, check_fault_count, check_trial
@@ -21,7 +23,7 @@ from shepherding.choices import PATTERNS, check_fault_count, check_trial
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 GROUPS = ("algo", "pattern", "executor", "sheep", "shepherd", "world", "experiment")
 PARAM_GROUPS = ("sheep", "shepherd", "world")
-TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force")
+TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force", "confirm")
 PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
 # The robustness settings (config key -> Params field) and the sweep switch beside them.
 ROBUSTNESS = {
@@ -107,7 +109,44 @@ def preflight(argv: list[str]) -> dict[str, list]:
     _check_last_seed(max(offsets), max(overrides.get("n_seeds", [defaults.n_seeds])))
     for results_dir in overrides.get("results_dir", [defaults.results_dir]):
         _check_results_dir(results_dir)
+    _check_budget(overrides, defaults)
     return overrides
+
+
+def _check_budget(overrides: dict, defaults) -> None:
+    """Refuse what would not fit in memory; ask for confirm=true above budget.trial_steps."""
+
+    def values(key, default):
+        return overrides.get(key, [default])
+
+    model = {g: OmegaConf.load(CONF_DIR / g / "paper.yaml") for g in ("sheep", "world")}
+    if "pattern.names" in overrides:
+        patterns = [len(v) for v in overrides["pattern.names"]]
+    else:
+        chosen = values("pattern", "all")
+        patterns = [len(OmegaConf.load(CONF_DIR / "pattern" / f"{p}.yaml").names) for p in chosen]
+    read = {
+        "sheep.N": values("sheep.N", model["sheep"].N),
+        "M": values("M", defaults.M),
+        "world.max_steps": values("world.max_steps", model["world"].max_steps),
+        "n_seeds": values("n_seeds", defaults.n_seeds),
+        "patterns": patterns,
+        "noise.sigma": values("noise.sigma", defaults.noise.sigma),
+    }
+    ignored = (*budget.READ, "pattern", "pattern.names", "experiment")
+    others = math.prod(len(v) for k, v in overrides.items() if k not in ignored)
+    executor = values("executor", "local")[0]
+    workers_key = "executor.n_workers" if executor == "dask" else "executor.n_jobs"
+    exec_defaults = OmegaConf.load(CONF_DIR / "executor" / f"{executor}.yaml")
+    workers = max(values(workers_key, exec_defaults.get(workers_key.split(".")[1], 1)))
+    if executor == "dask" and OmegaConf.select(exec_defaults, "address") is not None:
+        workers = 1
+    budget.check(
+        budget.jobs_of(read, others),
+        workers,
+        max(values("budget.trial_steps", defaults.budget.trial_steps)),
+        any(values("confirm", defaults.confirm)),
+    )
 
 
 def _preset_values(names) -> dict:
@@ -152,8 +191,8 @@ def _check_value(key: str, value) -> None:
             _check_count(group, value, 1)
         elif group == "seed_offset":
             _check_count(group, value, 0)
-        elif group == "force" and not isinstance(value, bool):
-            raise ValueError(f"force={value!r} is not allowed: use true or false")
+        elif group in ("force", "confirm") and not isinstance(value, bool):
+            raise ValueError(f"{group}={value!r} is not allowed: use true or false")
         elif group not in TOP_LEVEL:
             allowed = ", ".join(TOP_LEVEL + GROUPS)
             raise ValueError(f"{key!r} is not a setting: use one of {allowed}")
@@ -171,6 +210,11 @@ def _check_value(key: str, value) -> None:
         check_trial(algorithm=value)
     elif key == "pattern.names":
         _check_patterns(value)
+    elif key == "budget.trial_steps":
+        if isinstance(value, bool) or not (isinstance(value, int | float) and value > 0):
+            raise ValueError(f"{key}={value!r} is not allowed: need a number > 0")
+    elif group == "budget":
+        raise ValueError(f"{key!r} is not a setting: budget has budget.trial_steps")
     elif group == "executor" and name in ("n_jobs", "batch_size", "n_workers"):
         _check_count(key, value, 1)
     elif key == "executor.timeout" and not (isinstance(value, int | float) and value > 0):
