@@ -91,28 +91,38 @@ def _as_completed(client, futures, timeout: float) -> Iterator[list[dict]]:
     scheduler answers and has a worker; ExecutorLostError once either has been missing for
     ``timeout`` s (dask itself would wait forever for a worker, and hands back a lost
     scheduler's futures as cancelled)."""
+    from concurrent.futures import CancelledError
+
     from distributed import wait
 
     pending, seen = set(futures), time.monotonic()
     while pending:
         try:
-            done, pending = wait(pending, timeout=HEARTBEAT_S, return_when="FIRST_COMPLETED")
-        except TimeoutError:
-            done = set()
-        for future in done:
-            if future.status == "finished":
-                rows = future.result()
-                future.release()
-                yield rows
-            elif future.status == "error":
-                future.result()  # raises the task's own exception
-            else:
-                raise ExecutorLostError(f"dask scheduler {_where(client)} was lost mid-sweep")
+            try:
+                done, pending = wait(pending, timeout=HEARTBEAT_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = set()
+            batches = [_result(future) for future in done]
+        except (OSError, CancelledError):  # the connection, or the scheduler's futures, gone
+            raise ExecutorLostError(f"dask scheduler {_where(client)} was lost mid-sweep") from None
+        yield from batches
         problem = _health(client)
         if problem is None:
             seen = time.monotonic()
         elif time.monotonic() - seen > timeout:
             raise ExecutorLostError(f"dask scheduler {_where(client)} {problem} for {timeout:g} s")
+
+
+def _result(future) -> list[dict]:
+    """A finished batch's rows (a failed task raises its own exception; a cancelled one,
+    which is how dask hands back a lost scheduler's work, CancelledError)."""
+    if future.status == "cancelled":
+        from concurrent.futures import CancelledError
+
+        raise CancelledError(future.key)
+    rows = future.result()
+    future.release()
+    return rows
 
 
 def _health(client) -> str | None:
