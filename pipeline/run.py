@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import hydra
@@ -163,8 +164,10 @@ def _hydra_job(cfg) -> None:
     _jobs_run += 1
     try:
         run_job(cfg)
-    except (ValueError, CannotWriteError) as err:
+    except ValueError as err:
         sys.exit(f"error: {err}")
+    except CannotWriteError as err:
+        sys.exit(str(err))
     except ExecutorLostError as err:
         sys.exit(f"error: {err}; {Tally.stored} trials stored, rerun to continue")
     except OSError as err:
@@ -175,6 +178,8 @@ def _hydra_job(cfg) -> None:
 
 def main() -> None:
     start = time.perf_counter()
+    # A sweep that stops early cancels joblib's queued batches on purpose: no warning.
+    warnings.filterwarnings("ignore", "[0-9]+ tasks which were still being processed")
     with signals_raise_interrupted():
         try:
             os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))

@@ -166,10 +166,8 @@ def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]
     if new_rows or len(fresh) != len(cached):
         try:
             write_cache(results_dir, folder, rows)
-        except PermissionError:  # a read-only store: the verified rows live in memory only
-            pass
-        except OSError as err:
-            if err.errno != errno.EROFS:
+        except OSError as err:  # a read-only or full disk: the rows live in memory only
+            if err.errno not in (errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC):
                 raise
     return rows.drop(columns=list(_FILE_STAT)), damaged
 
