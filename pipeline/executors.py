@@ -102,7 +102,13 @@ def _as_completed(client, futures, timeout: float) -> Iterator[list[dict]]:
                 done, pending = wait(pending, timeout=HEARTBEAT_S, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 done = set()
-            batches = [_result(future) for future in done]
+            batches = []
+            for future in done:
+                rows = _result(future)
+                if rows is None:
+                    pending.add(future)
+                else:
+                    batches.append(rows)
         except (OSError, CancelledError):  # the connection, or the scheduler's futures, gone
             raise ExecutorLostError(f"dask scheduler {_where(client)} was lost mid-sweep") from None
         yield from batches
@@ -113,14 +119,19 @@ def _as_completed(client, futures, timeout: float) -> Iterator[list[dict]]:
             raise ExecutorLostError(f"dask scheduler {_where(client)} {problem} for {timeout:g} s")
 
 
-def _result(future) -> list[dict]:
-    """A finished batch's rows (a failed task raises its own exception; a cancelled one,
-    which is how dask hands back a lost scheduler's work, CancelledError)."""
+def _result(future) -> list[dict] | None:
+    """A finished batch's rows, or None when they cannot be fetched within a heartbeat
+    (the worker holding them died: dask reschedules the batch, so it is pending again).
+    A failed task raises its own exception; a cancelled one (how dask hands back a lost
+    scheduler's work) CancelledError."""
     if future.status == "cancelled":
         from concurrent.futures import CancelledError
 
         raise CancelledError(future.key)
-    rows = future.result()
+    try:
+        rows = future.result(timeout=HEARTBEAT_S)
+    except TimeoutError:
+        return None
     future.release()
     return rows
 

@@ -139,3 +139,50 @@ def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
     resumed = run_cli(tmp_path, *args)
     assert ran_counts(resumed.stdout) == [36 - finished]
     assert len(table(tmp_path)) == 36
+
+
+def sweep_until_stored(address: str, results: Path, n: int) -> subprocess.Popen:
+    args = [*HEAVY, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "pipeline.run",
+            *args,
+            "executor.timeout=5",
+            f"results_dir={results}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while len(list(store.trials_root(results).rglob("*.parquet"))) < n:
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    return proc
+
+
+@pytest.mark.parametrize("lost", ["scheduler", "every worker"])
+def test_lost_scheduler_or_workers_end_in_one_line_and_rerun_completes(cluster, tmp_path, lost):
+    address, procs = cluster
+    sweep = sweep_until_stored(address, tmp_path, 2)
+    start = time.monotonic()
+    for proc in procs[:1] if lost == "scheduler" else procs[1:]:
+        os.killpg(proc.pid, signal.SIGKILL)
+    try:
+        _, err = sweep.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(sweep.pid, signal.SIGKILL)
+        _, err = sweep.communicate()
+        raise AssertionError(f"the sweep hung after losing the {lost}: {err}") from None
+    took = time.monotonic() - start
+    n = len(list(store.trials_root(tmp_path).rglob("*.parquet")))
+    what = "was lost mid-sweep" if lost == "scheduler" else "has no workers for 5 s"
+    assert sweep.returncode == 1 and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == (
+        f"error: dask scheduler {address} {what}; {n} trials stored, rerun to continue"
+    )
+    assert took < 5 + 10  # executor.timeout, plus a heartbeat and the exit
+    resumed = run_cli(tmp_path, *HEAVY, "executor=dask")  # a fresh local cluster
+    assert ran_counts(resumed.stdout) == [36 - n] and len(table(tmp_path)) == 36
