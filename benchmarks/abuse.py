@@ -3,8 +3,10 @@
     python benchmarks/abuse.py [--kills 20] [--seeds 8]
 
 - kill -9 storm: a clean sweep is timed, then the same sweep into another store is killed
-  (`kill -9` of its process group) --kills times at random moments and restarted, then
-  run to completion; its trials are compared with the clean run's, trial by trial.
+  (`kill -9` of its process group) --kills times and restarted, then run to completion;
+  its trials are compared with the clean run's, trial by trial. A quarter of the kills
+  land at a random moment of start-up; the rest at a random moment after the restart's
+  first stored trial (so every such kill interrupts computing and writing).
 - full disk (a 256 KiB tmpfs), read-only store (a read-only bind mount), Ctrl-C (SIGINT
   to the process group), SIGTERM, a lost dask scheduler, every bad input of issue 11.
 
@@ -91,8 +93,14 @@ def kill_storm(work: Path, kills: int, seeds: int, rng: random.Random) -> str:
     assert code == 0, err
     storm_start, landed = time.perf_counter(), 0
     for _ in range(kills):
+        before = stored(work / "storm")
         proc = sweep(*args, "results_dir=storm", cwd=work)
-        time.sleep(rng.uniform(0.5, max(1.0, clean_s / kills * 2)))
+        if rng.random() < 0.25:  # during start-up and the store lookup
+            time.sleep(rng.uniform(0.2, 3.0))
+        else:  # while trials are being computed and written
+            while stored(work / "storm") == before and proc.poll() is None:
+                time.sleep(0.01)
+            time.sleep(rng.uniform(0.0, 2 * clean_s / kills))
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             landed += 1
