@@ -1,6 +1,6 @@
 """Tried as an adversary would: one printed line per case (issue 11's measure-and-report).
 
-    python benchmarks/abuse.py [--kills 20] [--seeds 8]
+    python benchmarks/abuse.py [--kills 20] [--seeds 20] [--only storm]
 
 - kill -9 storm: a clean sweep is timed, then the same sweep into another store is killed
   (`kill -9` of its process group) --kills times and restarted, then run to completion;
@@ -264,24 +264,26 @@ def bad_inputs(work: Path) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kills", type=int, default=20)
-    parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--only", help="run one case: bad, disk, ro, int, term, dask, storm")
     opts = parser.parse_args()
     rng = random.Random(2026)
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         (work / "bad").mkdir()
-        cases = [
-            lambda: bad_inputs(work),
-            lambda: disk_full(work),
-            lambda: read_only(work),
-            lambda: signalled(work, signal.SIGINT),
-            lambda: signalled(work, signal.SIGTERM),
-            lambda: dask_loss(work),
-            lambda: kill_storm(work, opts.kills, opts.seeds, rng),
-        ]
-        for case in cases:
-            print(case(), flush=True)
+        cases = {
+            "bad": lambda: bad_inputs(work),
+            "disk": lambda: disk_full(work),
+            "ro": lambda: read_only(work),
+            "int": lambda: signalled(work, signal.SIGINT),
+            "term": lambda: signalled(work, signal.SIGTERM),
+            "dask": lambda: dask_loss(work),
+            "storm": lambda: kill_storm(work, opts.kills, opts.seeds, rng),
+        }
+        for name, case in cases.items():
+            if opts.only in (None, name):
+                print(case(), flush=True)
 
 
 if __name__ == "__main__":
