@@ -179,7 +179,7 @@ def _hydra_job(cfg) -> None:
 def main() -> None:
     start = time.perf_counter()
     # A sweep that stops early cancels joblib's queued batches on purpose: no warning.
-    warnings.filterwarnings("ignore", "[0-9]+ tasks which were still being processed")
+    warnings.filterwarnings("ignore", "[0-9]+ tasks (have been|which were)")
     with signals_raise_interrupted():
         try:
             os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))
