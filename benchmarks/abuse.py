@@ -100,7 +100,7 @@ def kill_storm(work: Path, kills: int, seeds: int, rng: random.Random) -> str:
         else:  # while trials are being computed and written
             while stored(work / "storm") == before and proc.poll() is None:
                 time.sleep(0.01)
-            time.sleep(rng.uniform(0.0, 2 * clean_s / kills))
+            time.sleep(rng.uniform(0.0, clean_s / kills))
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             landed += 1
