@@ -7,16 +7,19 @@ before any trial runs: :func:`preflight` checks every value a multirun will take
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
+import tempfile
 from pathlib import Path
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
-from pipeline import sensitivity
+from pipeline import budget, sensitivity
 from pipeline.trial_rows import TrialSpec
 from shepherding import Params
 from shepherding.algorithms import plugin
-from shepherding.choices import check_fault_count, check_trial
+from shepherding.choices import PATTERNS, check_fault_count, check_trial
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 GROUPS = (
@@ -31,7 +34,7 @@ GROUPS = (
     "study",
 )
 PARAM_GROUPS = ("sheep", "shepherd", "world")
-TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force")
+TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force", "confirm")
 PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
 # The robustness settings (config key -> Params field) and the sweep switch beside them.
 ROBUSTNESS = {
@@ -41,6 +44,7 @@ ROBUSTNESS = {
     "noise.sigma": "noise_sigma",
 }
 ONLY_BELOW_M = "faults.only_below_M"
+LARGEST_SEED = 2**63 - 1  # the store's seed column is int64
 
 
 def group_options(group: str) -> list[str]:
@@ -81,25 +85,29 @@ def trial_specs(cfg) -> list[TrialSpec]:
     a sensitivity study's design points x placements x seeds (:mod:`pipeline.sensitivity`)."""
     _check_given(cfg.algo, "algo")
     algo, M = str(cfg.algo.name), cfg.M
-    check_trial(algorithm=algo, M=M)
+    check_trial(algorithm=algo)
+    _check_m(M)
     _check_count("n_seeds", cfg.n_seeds, 1)
     _check_count("seed_offset", cfg.seed_offset, 0)
+    _check_last_seed(cfg.seed_offset, cfg.n_seeds)
     params = params_from_cfg(cfg)
     _check_faults(params.fault_count, M)
     patterns = list(cfg.pattern.names)
-    for pattern in patterns:
-        check_trial(pattern=pattern)
+    _check_patterns(patterns)
     if sensitivity.is_study(cfg):
         return sensitivity.job_specs(cfg, params, patterns)
     seeds = range(cfg.seed_offset, cfg.seed_offset + cfg.n_seeds)
     return [TrialSpec(algo, p, M, s, params) for p in patterns for s in seeds]
 
 
-def preflight(argv: list[str]) -> None:
+def preflight(argv: list[str]) -> dict[str, list]:
     """Check every value of the command line's overrides, and of any +experiment preset,
-    one by one, so a bad value in a sweep stops the run before its first trial."""
+    one by one, so a bad value in a sweep stops the run before its first trial; returns
+    {key: every value it takes}. Hydra's own flags (-m, --cfg job, --info) and its
+    hydra/... groups and hydra.* keys are left to Hydra."""
     overrides = {}
-    for o in OverridesParser.create().parse_overrides([a for a in argv if "=" in a]):
+    ours = [a for a in argv if "=" in a and not a.startswith("-")]
+    for o in OverridesParser.create().parse_overrides(ours):
         values = list(o.sweep_iterator()) if o.is_sweep_override() else [o.value()]
         if o.key_or_group == "experiment":
             overrides = {**_preset_values(values), **overrides}
@@ -114,6 +122,48 @@ def preflight(argv: list[str]) -> None:
         for k in overrides.get("faults.count", [defaults.faults.count]):
             for M in overrides.get("M", [defaults.M]):
                 _check_faults(k, M)
+    offsets = overrides.get("seed_offset", [defaults.seed_offset])
+    _check_last_seed(max(offsets), max(overrides.get("n_seeds", [defaults.n_seeds])))
+    for results_dir in overrides.get("results_dir", [defaults.results_dir]):
+        _check_results_dir(results_dir)
+    _check_budget(overrides, defaults)
+    return overrides
+
+
+def _check_budget(overrides: dict, defaults) -> None:
+    """Refuse what would not fit in memory; ask for confirm=true above budget.trial_steps."""
+
+    def values(key, default):
+        return overrides.get(key, [default])
+
+    model = {g: OmegaConf.load(CONF_DIR / g / "paper.yaml") for g in ("sheep", "world")}
+    if "pattern.names" in overrides:
+        patterns = [len(v) for v in overrides["pattern.names"]]
+    else:
+        chosen = values("pattern", "all")
+        patterns = [len(OmegaConf.load(CONF_DIR / "pattern" / f"{p}.yaml").names) for p in chosen]
+    read = {
+        "sheep.N": values("sheep.N", model["sheep"].N),
+        "M": values("M", defaults.M),
+        "world.max_steps": values("world.max_steps", model["world"].max_steps),
+        "n_seeds": values("n_seeds", defaults.n_seeds),
+        "patterns": patterns,
+        "noise.sigma": values("noise.sigma", defaults.noise.sigma),
+    }
+    ignored = (*budget.READ, "pattern", "pattern.names", "experiment")
+    others = math.prod(len(v) for k, v in overrides.items() if k not in ignored)
+    executor = values("executor", "local")[0]
+    workers_key = "executor.n_workers" if executor == "dask" else "executor.n_jobs"
+    exec_defaults = OmegaConf.load(CONF_DIR / "executor" / f"{executor}.yaml")
+    workers = max(values(workers_key, exec_defaults.get(workers_key.split(".")[1], 1)))
+    if executor == "dask" and OmegaConf.select(exec_defaults, "address") is not None:
+        workers = 1
+    budget.check(
+        budget.jobs_of(read, others),
+        workers,
+        max(values("budget.trial_steps", defaults.budget.trial_steps)),
+        any(values("confirm", defaults.confirm)),
+    )
 
 
 def _check_given(node, group: str) -> None:
@@ -172,19 +222,21 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 
 def _check_value(key: str, value) -> None:
     group, _, name = key.partition(".")
-    if group == "hydra" or (group in ("sensitivity", "study") and name):
-        return  # hydra's own; sensitivity settings: sensitivity.check_overrides
+    if group == "hydra" or group.startswith("hydra/"):
+        return  # Hydra's own overrides pass through untouched
+    if group in ("sensitivity", "study") and name:
+        return  # checked by sensitivity.check_overrides
     if not name:
         if group in GROUPS:
             _check_choice(group, value)
         elif group == "M":
-            check_trial(M=value)
+            _check_m(value)
         elif group == "n_seeds":
             _check_count(group, value, 1)
         elif group == "seed_offset":
             _check_count(group, value, 0)
-        elif group == "force" and not isinstance(value, bool):
-            raise ValueError(f"force={value!r} is not allowed: use true or false")
+        elif group in ("force", "confirm") and not isinstance(value, bool):
+            raise ValueError(f"{group}={value!r} is not allowed: use true or false")
         elif group not in TOP_LEVEL:
             allowed = ", ".join(TOP_LEVEL + GROUPS)
             raise ValueError(f"{key!r} is not a setting: use one of {allowed}")
@@ -200,6 +252,13 @@ def _check_value(key: str, value) -> None:
         raise ValueError(f"{key!r} is not a setting: {group} has {allowed}")
     elif key == "algo.name":
         check_trial(algorithm=value)
+    elif key == "pattern.names":
+        _check_patterns(value)
+    elif key == "budget.trial_steps":
+        if isinstance(value, bool) or not (isinstance(value, int | float) and value > 0):
+            raise ValueError(f"{key}={value!r} is not allowed: need a number > 0")
+    elif group == "budget":
+        raise ValueError(f"{key!r} is not a setting: budget has budget.trial_steps")
     elif group == "executor" and name in ("n_jobs", "batch_size", "n_workers"):
         _check_count(key, value, 1)
     elif key == "executor.timeout" and not (isinstance(value, int | float) and value > 0):
@@ -246,6 +305,53 @@ def _check_param_name(group: str, name: str) -> None:
         raise ValueError(
             f"{group}.{name} is not a model parameter: {group} has {', '.join(allowed)}"
         )
+
+
+def _check_m(M) -> None:
+    if M is None:
+        raise ValueError("M=null is not allowed: need a whole number of shepherds >= 1")
+    check_trial(M=M)
+
+
+def _check_patterns(names) -> None:
+    if not isinstance(names, list | tuple) or not names:
+        raise ValueError(
+            f"pattern.names={names!r} is not allowed: need a list of one or more of "
+            + ", ".join(PATTERNS)
+        )
+    for name in names:
+        check_trial(pattern=name)
+
+
+def _check_last_seed(seed_offset, n_seeds) -> None:
+    """Seeds are stored as int64: the last one, seed_offset + n_seeds - 1, must fit."""
+    if isinstance(seed_offset, int) and isinstance(n_seeds, int):
+        last = seed_offset + n_seeds - 1
+        if last > LARGEST_SEED:
+            raise ValueError(
+                f"seed_offset={seed_offset} n_seeds={n_seeds} is not allowed: the last seed "
+                f"{last} exceeds {LARGEST_SEED}, the largest the store holds"
+            )
+
+
+def _check_results_dir(value) -> None:
+    """A folder name that is, or can become, a folder (whether it takes writes is only
+    asked when a job has trials to run: a complete read-only store is fine)."""
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(f"results_dir={value!r} is not allowed: give a folder")
+    path = Path(value).absolute()
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if existing == path and path.is_dir():
+        return
+    if not existing.is_dir():
+        raise ValueError(f"results_dir={value!r} is not allowed: {existing} is not a folder")
+    try:  # can a folder be made here? (made and removed at once: nothing is left)
+        os.rmdir(tempfile.mkdtemp(dir=existing, prefix=".shepherding-probe-"))
+    except OSError as err:
+        raise ValueError(
+            f"results_dir={value!r} is not allowed: no folder can be made in {existing} "
+            f"({err.strerror.lower()})"
+        ) from None
 
 
 def _check_count(name: str, value, low: int) -> None:

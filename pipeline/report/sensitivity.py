@@ -37,7 +37,6 @@ from pipeline.sensitivity import (
 from shepherding import PATTERNS, Params
 
 FIGURES = {"sobol": "sensitivity.png", "morris": "sensitivity_morris.png"}
-TABLES = ("sensitivity.csv", "sensitivity_s2.csv")
 LABELS = {
     "success_rate": "success rate",
     "completion_time": "completion time (RMST, steps)",
@@ -71,7 +70,7 @@ COLUMNS = (
 )
 
 
-def section(trials: pd.DataFrame, results_dir, out: Path, progress) -> tuple[pd.DataFrame, list]:
+def section(trials: pd.DataFrame, results_dir, out, progress) -> tuple[pd.DataFrame, list]:
     """Analyse every stored study whose trials are all among ``trials`` (per placement);
     write the tables and figures. Returns (the trials that belong to no study, summary.md's
     notes)."""
@@ -79,8 +78,6 @@ def section(trials: pd.DataFrame, results_dir, out: Path, progress) -> tuple[pd.
     for problem in problems:
         print(f"warning: {problem}", file=sys.stderr)
     if not studies:
-        for name in (*TABLES, *FIGURES.values()):
-            (out / name).unlink(missing_ok=True)
         return trials, ["- `sensitivity.csv`: not made: no sensitivity study stored.\n"]
     used = pd.Series(False, index=trials.index)
     analyses, missing = [], []
@@ -100,17 +97,15 @@ def section(trials: pd.DataFrame, results_dir, out: Path, progress) -> tuple[pd.
     analyses.sort(key=lambda a: (a[0].method, a[0].algo, a[0].M, order[a[2]], a[0].id))
     progress(f"computing sensitivity indices of {len(analyses)} analyses")
     first, pairs = _tables(analyses)
-    first.to_csv(out / "sensitivity.csv", index=False)
-    pairs.to_csv(out / "sensitivity_s2.csv", index=False)
+    first.to_csv(out.path("sensitivity.csv"), index=False)
+    pairs.to_csv(out.path("sensitivity_s2.csv"), index=False)
     notes = [_note(first, pairs, missing)]
     for method, name in FIGURES.items():
         shown = _figure_study(analyses, method)
         if shown:
             progress(f"drawing {name}")
-            draw(shown, first, out / name)
+            draw(shown, first, out.path(name))
             notes.append(_figure_note(name, shown))
-        else:
-            (out / name).unlink(missing_ok=True)
     return trials[~used.to_numpy()], notes
 
 
