@@ -3,7 +3,9 @@
 A NumPy reference that follows the paper's equations (:func:`step`) and a compiled
 trial loop proven equal to it (:func:`simulate`, ``backend="fast"``). The robustness
 studies (failing shepherds, noisy sensing) are :class:`Params` fields, modelled in
-:mod:`shepherding.faults` and :mod:`shepherding.sensing`.
+:mod:`shepherding.faults` and :mod:`shepherding.sensing`. :func:`plot_trial` draws a
+recorded trial on a matplotlib axes (imported on first use, so simulating needs no
+matplotlib import).
 """
 
 from shepherding.choices import ALGORITHMS, PATTERNS
@@ -23,6 +25,15 @@ __all__ = [
     "SimulationResult",
     "Trajectory",
     "initial_state",
+    "plot_trial",
     "simulate",
     "step",
 ]
+
+
+def __getattr__(name: str):
+    if name == "plot_trial":
+        from shepherding.drawing import plot_trial
+
+        return plot_trial
+    raise AttributeError(f"module 'shepherding' has no attribute {name!r}")

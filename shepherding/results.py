@@ -1,19 +1,41 @@
 """What a trial returns: its outcome (:class:`SimulationResult`) and, when recorded, its
-positions over time (:class:`Trajectory`). Shared by both back ends."""
+positions over time with what is needed to draw them (:class:`Trajectory`). Shared by both
+back ends."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
+from shepherding.params import Params
 
-class Trajectory(NamedTuple):
-    """Positions from t = 0 to the last step: sheep [T+1, N, 2], shepherds [T+1, M, 2]."""
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Positions from t = 0 to the last step: sheep [T+1, N, 2], shepherds [T+1, M, 2],
+    and the trial they belong to (algorithm, pattern, M, seed, params: its goal, radii and
+    robustness settings), so it can be drawn without looking anything up. The back ends
+    record the positions; :func:`shepherding.simulate` fills in the rest."""
 
     sheep: np.ndarray
     shepherds: np.ndarray
+    algorithm: str | None = None
+    pattern: str | None = None
+    M: int | None = None
+    seed: int | None = None
+    params: Params | None = None
+
+    @property
+    def goal(self) -> tuple[float, float] | None:
+        return None if self.params is None else self.params.goal
+
+    def __repr__(self) -> str:
+        steps, N = self.sheep.shape[0] - 1, self.sheep.shape[1]
+        trial = f"{self.algorithm} M={self.M} {self.pattern} seed={self.seed}"
+        return (
+            f"Trajectory({trial}: {steps} steps of {N} sheep, {self.shepherds.shape[1]} shepherds)"
+        )
 
 
 @dataclass(frozen=True)
@@ -29,3 +51,16 @@ class SimulationResult:
     sheep_in_goal: int
     trajectory: Trajectory | None = None
     failed: tuple[int, ...] = ()
+
+    def __repr__(self) -> str:
+        outcome = "success" if self.success else "failure"
+        parts = [
+            f"{outcome} at step {self.steps}",
+            f"path_length={self.path_length:.1f}",
+            f"sheep_in_goal={self.sheep_in_goal}",
+        ]
+        if self.failed:
+            parts.append(f"failed={self.failed}")
+        if self.trajectory is not None:
+            parts.append(repr(self.trajectory))
+        return f"SimulationResult({', '.join(parts)})"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from shepherding.choices import check_trial
@@ -41,8 +43,13 @@ def simulate(
     if backend == "fast":
         from shepherding.kernel import simulate_fast
 
-        return simulate_fast(algorithm, sheep, shepherds, params, record, failed, noise)
-    return _simulate_reference(algorithm, sheep, shepherds, params, record, failed, noise)
+        result = simulate_fast(algorithm, sheep, shepherds, params, record, failed, noise)
+    else:
+        result = _simulate_reference(algorithm, sheep, shepherds, params, record, failed, noise)
+    if not record:
+        return result
+    trial = {"algorithm": algorithm, "pattern": pattern, "M": M, "seed": seed, "params": params}
+    return dataclasses.replace(result, trajectory=dataclasses.replace(result.trajectory, **trial))
 
 
 def _noise_steps(blocks):

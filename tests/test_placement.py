@@ -196,7 +196,7 @@ def test_in_goal_is_the_closed_disc():
 def test_reference_trial_bookkeeping(algorithm):
     M, params = 3, P.replace(max_steps=15)
     result = simulate(algorithm, M, "bottom_left", 4, params, record=True, backend="reference")
-    sheep, shepherds = result.trajectory
+    sheep, shepherds = result.trajectory.sheep, result.trajectory.shepherds
     assert sheep.shape == (result.steps + 1, 50, 2)
     assert shepherds.shape == (result.steps + 1, M, 2)
     # path length = (1/M) sum_t sum_k |q_k(t+1) - q_k(t)|
