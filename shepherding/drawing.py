@@ -74,6 +74,7 @@ def plot_trial(result: SimulationResult, ax=None, *, legend: bool = True, label:
             va="bottom",
             fontsize=10,
             fontweight="bold",
+            bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none", "pad": 1.5},
         )
     if legend:
         ax.legend(handles=legend_handles(bool(result.failed)), loc="upper left", fontsize=7)

@@ -43,7 +43,9 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
     shown = at_setting(trials, setting)
     note = f"model_version {shown['model_version'].max()}; parameters: {departures(shown)}"
     progress("drawing fig2_performance.png")
-    figures.fig2_performance(at_setting(summary, setting), out / "fig2_performance.png", note)
+    figures.fig2_performance(
+        at_setting(summary, setting), out / "fig2_performance.png", in_words(shown)
+    )
     notes = [
         SETTING_RULE,
         f"- `fig2_performance.png`: {note}.\n",
@@ -61,6 +63,16 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         "figures": notes,
     }
     (out / "summary.md").write_text(render(info, summary, pairs), encoding="utf-8")
+
+
+def in_words(shown: pd.DataFrame) -> str:
+    """The figure setting of ``shown`` trials as a sentence for a figure's title."""
+    words = departures(shown)
+    version = f"model version {shown['model_version'].max()}"
+    if words == "the paper's values":
+        return f"All trials at the paper's parameter values (Section 4.1); {version}."
+    changed = words.removeprefix("differs from the paper's in ")
+    return f"Parameters as in the paper except {changed}; {version}."
 
 
 def _fig1(trials, shown, requested, out: Path, progress) -> str:
@@ -92,10 +104,7 @@ def _fig1(trials, shown, requested, out: Path, progress) -> str:
         )
     patterns = [p for p in PATTERNS if p in set(trials["pattern"])]
     algos = [a for a in ALGORITHMS if a in set(trials["algo"])]
-    first = shown.iloc[0]
-    goal = (first["goal_x"], first["goal_y"])
-    target = out / "fig1_trajectories.png"
-    figures.fig1_trajectories(replays, patterns, algos, goal, first["goal_radius"], M, target)
+    figures.fig1_trajectories(replays, patterns, algos, M, out / "fig1_trajectories.png")
     columns = ["algo", "pattern", "M", "seed", "stored steps", "re-run steps", "reproduced"]
     table = ordered(pd.DataFrame(rows, columns=columns), ["pattern", "algo"])
     return (

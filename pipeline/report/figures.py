@@ -14,12 +14,11 @@ import numpy as np
 import pandas as pd
 import seaborn as sns
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle
 
 from shepherding import ALGORITHMS, PATTERNS
+from shepherding.drawing import legend_handles, plot_trial
 
 LABELS = {
     "proposed": "Proposed",
@@ -59,6 +58,14 @@ def _line_style(algo: str) -> dict:
         "linewidth": 1.6,
         "label": LABELS[algo],
     }
+
+
+def _band(ax, x, lo, hi, algo: str) -> None:
+    """A light interval band with thin edges, so overlapping bands stay readable."""
+    colour = COLOURS[algo]
+    ax.fill_between(x, lo, hi, color=colour, alpha=0.08, linewidth=0)
+    for edge in (lo, hi):
+        ax.plot(x, edge, color=colour, linewidth=0.7, alpha=0.7, linestyle=LINESTYLES[algo])
 
 
 def _legend_handles(algos: list[str]) -> list[Line2D]:
@@ -105,14 +112,7 @@ def fig2_performance(summary: pd.DataFrame, path: Path, note: str) -> None:
             for algo in algos:
                 line = rows[rows["algo"] == algo].sort_values("M")
                 ax.plot(line["M"], line[column], **_line_style(algo))
-                ax.fill_between(
-                    line["M"],
-                    line[f"{band}_lo"],
-                    line[f"{band}_hi"],
-                    color=COLOURS[algo],
-                    alpha=0.15,
-                    linewidth=0,
-                )
+                _band(ax, line["M"], line[f"{band}_lo"], line[f"{band}_hi"], algo)
             ax.set_title(f"{PLACEMENTS[pattern]}: {title}", fontsize=11)
             ax.set_ylabel(ylabel, fontsize=9)
             ax.set_xlabel("number of shepherds M" if i == len(patterns) - 1 else "")
@@ -121,27 +121,25 @@ def fig2_performance(summary: pd.DataFrame, path: Path, note: str) -> None:
                 ax.set_ylim(-0.03, 1.03)
     fig.legend(handles=_legend_handles(algos), loc="outside lower center", ncol=len(algos))
     fig.suptitle(
-        "Performance against the number of shepherds (paper's Fig. 2). Bands: 95% "
-        "Wilson interval (success rate), 95% percentile bootstrap of the mean over "
-        f"successful trials (time, path).\n{note}",
-        fontsize=11,
+        f"Performance against the number of shepherds M (paper's Fig. 2)\n{note}\n"
+        "Bands: 95% Wilson interval (success rate); 95% percentile bootstrap interval of "
+        "the mean over successful trials (time, path), edged in the line's colour.",
+        fontsize=13,
     )
     _save(fig, path)
 
 
 @_styled("white")
-def fig1_trajectories(
-    replays: dict, patterns: list[str], algos: list[str], goal, goal_radius, M: int, path: Path
-) -> None:
+def fig1_trajectories(replays: dict, patterns: list[str], algos: list[str], M: int, path: Path):
     """The paper's Fig. 1: rows = placements, columns = algorithms, each panel the quickest
-    successful trial (``replays[(pattern, algo)]``, a Replay or None)."""
-    size = (3.2 * len(algos), 3.2 * len(patterns))
+    successful trial (``replays[(pattern, algo)]``, a Replay or None) drawn by
+    :func:`shepherding.plot_trial`, all panels on the same scale."""
+    size = (3.2 * len(algos), 3.2 * len(patterns) + 0.8)
     fig, axes = _figure(len(patterns), len(algos), size, sharex=True, sharey=True)
-    points = [np.asarray(goal, dtype=float)[None] + goal_radius * np.array([[-1, -1], [1, 1]])]
+    limits = []
     for i, pattern in enumerate(patterns):
         for j, algo in enumerate(algos):
             ax, rep = axes[i, j], replays.get((pattern, algo))
-            ax.add_patch(Circle(goal, goal_radius, fill=False, color="k", linewidth=1.2))
             if rep is None:
                 ax.text(
                     0.5,
@@ -154,92 +152,38 @@ def fig1_trajectories(
                     color="0.3",
                 )
             else:
-                _draw_trial(ax, rep)
-                points += [
-                    rep.trajectory.sheep.reshape(-1, 2),
-                    rep.trajectory.shepherds.reshape(-1, 2),
-                ]
+                plot_trial(rep.result, ax, legend=False)
+                limits.append((ax.get_xlim(), ax.get_ylim()))
+                if not rep.matches:
+                    ax.text(
+                        0.97,
+                        0.12,
+                        f"stored: {rep.stored_steps} steps",
+                        transform=ax.transAxes,
+                        ha="right",
+                        fontsize=9,
+                        color="darkorange",
+                    )
             if i == 0:
                 ax.set_title(LABELS[algo], color=COLOURS[algo], fontsize=12, fontweight="bold")
             if j == 0:
                 ax.set_ylabel(f"{PLACEMENTS[pattern]}\ny", fontsize=11)
             if i == len(patterns) - 1:
                 ax.set_xlabel("x")
-    allpts = np.concatenate(points)
-    low, high = allpts.min(axis=0), allpts.max(axis=0)
-    pad = 0.04 * (high - low).max()
-    axes[0, 0].set_xlim(low[0] - pad, high[0] + pad)
-    axes[0, 0].set_ylim(low[1] - pad, high[1] + pad)
+    if limits:
+        xs, ys = np.array([x for x, _ in limits]), np.array([y for _, y in limits])
+        axes[0, 0].set_xlim(xs[:, 0].min(), xs[:, 1].max())
+        axes[0, 0].set_ylim(ys[:, 0].min(), ys[:, 1].max())
     for ax in axes.flat:
         ax.set_aspect("equal", adjustable="box")
-    legend = [
-        Line2D([], [], color="red", label="shepherd path"),
-        Line2D([], [], color="0.55", linewidth=0.8, label="sheep path"),
-        Line2D(
-            [],
-            [],
-            color="red",
-            marker="o",
-            markerfacecolor="none",
-            linestyle="",
-            label="shepherd start",
-        ),
-        Line2D(
-            [],
-            [],
-            color="0.45",
-            marker="o",
-            markerfacecolor="none",
-            markersize=4,
-            linestyle="",
-            label="sheep start",
-        ),
-        Line2D(
-            [],
-            [],
-            color="k",
-            marker="o",
-            markerfacecolor="none",
-            markersize=12,
-            linestyle="",
-            label="goal region",
-        ),
-    ]
-    fig.legend(handles=legend, loc="outside lower center", ncol=5)
+    fig.legend(handles=legend_handles(), loc="outside lower center", ncol=7, fontsize=9)
     fig.suptitle(
-        f"Quickest successful trial per placement and algorithm (paper's Fig. 1), M = {M}\n"
-        "bottom-right: completion time (steps)"
+        f"Quickest successful trial per placement and algorithm (paper's Fig. 1), M = {M}.\n"
+        "Corner of each panel: the number of steps that trial took to bring every sheep into "
+        "the goal.",
+        fontsize=12,
     )
     _save(fig, path)
-
-
-def _draw_trial(ax, rep) -> None:
-    sheep, shepherds = rep.trajectory.sheep, rep.trajectory.shepherds
-    ax.add_collection(
-        LineCollection(list(sheep.transpose(1, 0, 2)), colors="0.55", linewidths=0.4, alpha=0.5)
-    )
-    ax.add_collection(
-        LineCollection(list(shepherds.transpose(1, 0, 2)), colors="red", linewidths=1.1)
-    )
-    ax.scatter(*sheep[0].T, s=7, facecolors="none", edgecolors="0.45", linewidths=0.5)
-    ax.scatter(*sheep[-1].T, s=4, color="0.3")
-    ax.scatter(*shepherds[0].T, s=36, facecolors="none", edgecolors="red", linewidths=1.2)
-    ax.scatter(*shepherds[-1].T, s=16, color="red")
-    text = str(rep.steps) if rep.success else f"unsolved at {rep.steps}"
-    if not rep.matches:
-        text += f"\n(stored {rep.stored_steps})"
-    colour = "k" if rep.matches else "darkorange"
-    ax.text(
-        0.96,
-        0.04,
-        text,
-        transform=ax.transAxes,
-        ha="right",
-        va="bottom",
-        fontsize=12,
-        color=colour,
-        fontweight="bold",
-    )
 
 
 @_styled("white")

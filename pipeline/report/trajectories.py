@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from pipeline.trial_rows import params_from_columns
-from shepherding import Params, Trajectory, simulate
+from shepherding import Params, SimulationResult, simulate
 
 
 @dataclass(frozen=True)
@@ -24,10 +24,16 @@ class Replay:
     M: int
     seed: int
     stored_steps: int
-    steps: int
-    success: bool
     params: Params
-    trajectory: Trajectory
+    result: SimulationResult  # with its trajectory
+
+    @property
+    def steps(self) -> int:
+        return self.result.steps
+
+    @property
+    def success(self) -> bool:
+        return self.result.success
 
     @property
     def matches(self) -> bool:
@@ -40,4 +46,4 @@ def replay(row: pd.Series) -> Replay:
     params = params_from_columns(row).replace(max_steps=stored)
     algo, pattern, M, seed = str(row["algo"]), str(row["pattern"]), int(row["M"]), int(row["seed"])
     res = simulate(algo, M, pattern, seed, params, record=True)
-    return Replay(algo, pattern, M, seed, stored, res.steps, res.success, params, res.trajectory)
+    return Replay(algo, pattern, M, seed, stored, params, res)
