@@ -6,6 +6,7 @@ import math
 
 import pandas as pd
 
+from pipeline.report.sections import sections
 from pipeline.report.stats import BASE_SEED, N_BOOT
 from pipeline.report.tables import DIFF_PATH, DIFF_STEPS
 
@@ -45,6 +46,24 @@ def markdown_table(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def sectioned(table: pd.DataFrame) -> str:
+    """``table`` as one markdown table per study (:mod:`pipeline.report.sections`), each
+    under its title, with the columns that hold one value named once above it."""
+    parts = []
+    for section in sections(table):
+        same = ", ".join(f"{c} = {v}" for c, v in section.constants.items())
+        parts.append(f"### {section.title}\n")
+        if same:
+            parts.append(f"Same in every row: {same}.\n")
+        parts.append(markdown_table(section.table))
+    return "\n".join(parts)
+
+
+def format_cell(column: str, value) -> str:
+    """A table cell as text: NaN blank, rates to 3 places, steps and paths to 1."""
+    return _cell(column, value)
+
+
 def _cell(column: str, value) -> str:
     if isinstance(value, float) and math.isnan(value):
         return ""
@@ -73,7 +92,7 @@ def render(info: dict, summary: pd.DataFrame, paired: pd.DataFrame) -> str:
         + "".join(f" x {c}" for c in info["varying"])
         + " (the parameters that vary among these trials).\n",
         "## Summary\n",
-        markdown_table(summary),
+        sectioned(summary),
         "## Paired comparison (baseline − proposed)\n",
         "Every algorithm sees the same flock and shepherd start for the same seed, so each "
         "baseline is compared with `proposed` seed by seed. `n_paired`: seeds stored for "
@@ -82,7 +101,7 @@ def render(info: dict, summary: pd.DataFrame, paired: pd.DataFrame) -> str:
         "travelled less), with 95% percentile bootstrap intervals; `only_proposed` / "
         "`only_baseline` / `neither`: seeds solved by one, or by none. `alpha` is not "
         "matched on, since only the proposed rule reads it.\n",
-        markdown_table(paired)
+        sectioned(paired)
         if len(paired)
         else "_No `proposed` trials paired with a baseline among these trials._\n",
         "## Figures\n",
