@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.report import figures
+from pipeline.report import figures, gallery, page
 from pipeline.report.markdown import markdown_table, render
 from pipeline.report.select import (
     ABLATION_AXES,
@@ -32,7 +32,8 @@ SETTING_RULE = (
 
 
 def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
-    """Write the tables, figures and summary.md into ``options.out_dir``."""
+    """Write the tables, figures, summary.md, the animations and index.html into
+    ``options.out_dir``."""
     out = Path(options.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     progress(f"summarising {len(trials)} trials")
@@ -63,6 +64,9 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         "figures": notes,
     }
     (out / "summary.md").write_text(render(info, summary, pairs), encoding="utf-8")
+    clips = gallery.make_clips(shown, out, progress)
+    progress("writing index.html")
+    page.write_page(out / "index.html", page.render(info, summary, pairs, out, clips))
 
 
 def in_words(shown: pd.DataFrame) -> str:
