@@ -72,12 +72,18 @@ def render_frames(result: SimulationResult, times, size_px: int = SIZE_PX) -> li
     ax = fig.add_subplot()
     scene = TrialScene(result, ax, times=times)
     ax.set_title(scene.title(), fontsize=8)
+    for artist in scene.moving:
+        artist.set_animated(True)
+    canvas.draw()  # the still parts once (goal, frame, title); then only what moves
+    still = canvas.copy_from_bbox(fig.bbox)
     frames = []
     for t in times:
         scene.show(t)
         if t == times[-1]:
             scene.clock.set_text(f"{scene.clock.get_text()}\n{outcome_text(result)}")
-        canvas.draw()
+        canvas.restore_region(still)
+        for artist in scene.moving:
+            ax.draw_artist(artist)
         frames.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3]))
     return frames
 

@@ -200,6 +200,18 @@ class TrialScene:
             [], [], s=30, facecolors="none", edgecolors=FAILED, alpha=0.5, zorder=4
         )
         self.clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9)
+        self.moving = [
+            self.range,
+            self.trails,
+            self.aims,
+            self.targets,
+            self.seen,
+            self.sheep,
+            self.working,
+            self.frozen,
+            self.removed,
+            self.clock,
+        ]  # what show() changes: the rest of the picture stays as it is
 
     def show(self, t: int) -> None:
         traj, params = self.traj, self.traj.params
