@@ -53,7 +53,7 @@ def sections(table: pd.DataFrame) -> list[Section]:
             verb = "differs" if len(names) == 1 else "differ"
             title = f"Cells where {', '.join(names)} {verb} from the paper's"
         else:
-            title = "Cells at the paper's parameter values"
+            title = "Cells at the paper's values of every varied parameter"
         parts.append(_compact(title, rows))
     return parts
 
