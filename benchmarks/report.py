@@ -4,8 +4,9 @@
 
 Runs ``-m algo=proposed,fat,fat_occ,ots M=1,3,5,10`` (100 seeds) into a temporary store,
 or uses DIR if it already holds that sweep, then times the report: as the sweep leaves
-it (the per-folder row cache filled by the pipeline), again, and once with the cache
-deleted (every file read and verified). Target: at most 20 s on the 2-core machine.
+it (the per-folder row cache filled by the pipeline; this first build also draws the
+page's animations), again (animations cached), and once with the row cache deleted
+(every file read and verified). Target: at most 10 s without drawing animations.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import time
 from pathlib import Path
 
 SWEEP = ["-m", "algo=proposed,fat,fat_occ,ots", "M=1,3,5,10", "n_seeds=100"]
-TARGET_S = 20.0
+TARGET_S = 10.0
 
 
 def timed(command: list[str]) -> float:
@@ -47,14 +48,16 @@ def main() -> None:
             "M=1,3,5,10",
             f"out_dir={Path(tmp) / 'out'}",
         ]
-        times = {"after the sweep": timed(report), "again": timed(report)}
+        times = {"after the sweep, drawing animations": timed(report), "again": timed(report)}
         shutil.rmtree(results / "cache", ignore_errors=True)
         times["cache deleted"] = timed(report)
         for label, seconds in times.items():
             print(f"report on 4,800 trials, {label}: {seconds:.1f} s")
-        worst = max(times["after the sweep"], times["again"])
+        worst = max(times["again"], times["cache deleted"])
         verdict = "met" if worst <= TARGET_S else "NOT met"
-        print(f"slowest after a sweep {worst:.1f} s: the {TARGET_S:.0f} s target is {verdict}")
+        drawing = times["after the sweep, drawing animations"] - times["again"]
+        print(f"drawing the page's animations added {drawing:.1f} s to the first build")
+        print(f"slowest without drawing {worst:.1f} s: the {TARGET_S:.0f} s target is {verdict}")
 
 
 if __name__ == "__main__":
