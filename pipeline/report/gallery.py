@@ -84,7 +84,8 @@ def make_clips(trials: pd.DataFrame, out: Path, progress) -> list[Clip]:
     :func:`pipeline.animate.animate`; delete GIFs no longer chosen."""
     folder = out / FOLDER
     picks = chosen(trials)
-    folder.mkdir(parents=True, exist_ok=True)
+    if picks:
+        folder.mkdir(parents=True, exist_ok=True)
     clips, drawn = [], 0
     for n, (kind, row) in enumerate(picks, 1):
         name = f"{row['trial_key']}-{STYLE}"
@@ -118,5 +119,7 @@ def make_clips(trials: pd.DataFrame, out: Path, progress) -> list[Clip]:
     for old in folder.glob("*.gif"):
         if old.name not in keep:
             old.unlink()
+    if folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()
     progress(f"animations: {len(clips)} shown, {drawn} drawn, {len(clips) - drawn} from the cache")
     return clips

@@ -8,6 +8,7 @@ figure the build wrote with its note from summary.md, and the animations of
 
 from __future__ import annotations
 
+import os
 import re
 from itertools import groupby
 from pathlib import Path
@@ -49,8 +50,13 @@ def render(info: dict, summary: pd.DataFrame, paired: pd.DataFrame, out: Path, c
 
 
 def write_page(path: Path, html: str) -> None:
-    """Write the page (one plain call, so the build can route it through its writer)."""
-    path.write_text(html, encoding="utf-8")
+    """Write the page atomically (a temporary file beside it, then renamed over it)."""
+    temp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    try:
+        temp.write_text(html, encoding="utf-8")
+        os.replace(temp, path)
+    finally:
+        temp.unlink(missing_ok=True)
 
 
 def figures(out: Path, notes: list[str]) -> list[dict]:
