@@ -168,7 +168,8 @@ class TrialScene:
     shepherd's target (a cross and a faint line to it); the goal disc; the recognition
     range r' of one highlighted shepherd (the first that never fails) and, with noisy
     sensing, where it sees the sheep; failed shepherds as grey crosses (frozen) or faint
-    hollow circles (removed); the step and the sheep in the goal."""
+    hollow circles (removed); the step and the sheep in the goal. ``times``: the steps
+    that will be shown, whose sensing noise is drawn once up front (default: all)."""
 
     def __init__(self, result: SimulationResult, ax, trail: int = 40, times=None):
         traj = _trajectory(result)
@@ -217,6 +218,8 @@ class TrialScene:
         traj, params = self.traj, self.traj.params
         sheep, shepherds = traj.sheep[t], traj.shepherds[t]
         present, moving = fault_masks(traj.M, self.failed, t, params)
+        if params.noisy and t not in self.noise:
+            self.noise |= noise_at(traj, [t])
         noise = self.noise.get(t)
         targets, has = targets_at(traj.algorithm, sheep, shepherds, params, noise)
         aim = moving & has
