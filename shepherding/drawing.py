@@ -242,13 +242,9 @@ class TrialScene:
         """Which trial this is, as the CLI names it, and its robustness settings."""
         traj, params = self.traj, self.traj.params
         text = f"{traj.algorithm}  M={traj.M}  {traj.pattern}  seed={traj.seed}"
-        extras = []
         if params.faulty:
-            extras.append(
-                f"{params.fault_count} fail at step {params.fault_step} ({params.fault_mode})"
-            )
+            failing = f"{params.fault_count} of {traj.M} fail at step {params.fault_step}"
+            text += f"\n{failing} ({params.fault_mode})"
         if params.noisy:
-            extras.append(
-                f"sensing noise sigma={params.noise_sigma:g} (+: sheep as the ringed one sees them)"
-            )
-        return text + ("\n" + "; ".join(extras) if extras else "")
+            text += f"\nsensing noise sigma={params.noise_sigma:g}; +: the ringed one's view"
+        return text

@@ -85,7 +85,7 @@ def test_failed_shepherds_and_noisy_views_are_drawn_as_such(mode):
     assert scene.highlight not in res.failed
     seen = scene.seen.get_offsets()
     assert len(seen) == params.N and not np.allclose(seen, res.trajectory.sheep[10])
-    assert "2 fail at step 5" in scene.title() and "sensing noise sigma=1" in scene.title()
+    assert "2 of 5 fail at step 5 (" in scene.title() and "sensing noise sigma=1" in scene.title()
 
 
 def test_trajectory_knows_its_trial_and_results_print_in_one_line():
