@@ -51,12 +51,13 @@ def report(results: Path, out: Path) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    """Two algorithms at M = 5 on one placement, short enough that some trials fail."""
+    """Two algorithms at M = 5 on one placement, short enough that some trials fail:
+    proposed solves seeds 0 and 1 (206, 222 steps) and not 2; FAT solves none."""
     root = tmp_path_factory.mktemp("page")
     results, out = root / "results", root / "out"
     run_cli(
         results, "-m", "algo=proposed,fat", "M=5", "pattern=bottom_left", "n_seeds=3",
-        "world.max_steps=200",
+        "world.max_steps=240",
     )  # fmt: skip
     return results, out, report(results, out)
 
@@ -110,6 +111,7 @@ def test_page_shows_every_figure_and_each_algorithms_trials(built):
     gifs = sorted(f"{FOLDER}/{p.name}" for p in (out / FOLDER).glob("*.gif"))
     assert sorted(i for i in images if i.endswith(".gif")) == gifs
     trials, _ = store.read_trials(results)
+    assert trials["success"].any() and not trials["success"].all()  # both kinds are shown
     text = " ".join("".join(parsed(out).text).split())
     for algo, rows in trials.groupby("algo"):
         won = rows[rows["success"]].sort_values(["steps", "seed"])
@@ -122,7 +124,7 @@ def test_page_shows_every_figure_and_each_algorithms_trials(built):
             assert f"quickest: seed {best['seed']}, solved in {best['steps']} steps" in text
             assert f"algo={algo} M=5 pattern=bottom_left seed={best['seed']}" in text
         if len(lost):
-            assert f"failure: seed {lost.iloc[0]['seed']}, unsolved at 200 steps" in text
+            assert f"failure: seed {lost.iloc[0]['seed']}, unsolved at 240 steps" in text
 
 
 def test_summary_tables_on_the_page_hold_every_cell(built):
