@@ -135,17 +135,9 @@ def shepherd_moves(
     own = own_positions(shepherds_seen)
     offsets = sheep_seen - own[:, None, :]  # [k, j] = p_j - q_k as shepherd k sees it
     seen = neighbours(np.linalg.norm(offsets, axis=-1), params.r_shepherd)
-    if rule.target in ("ots_printed", "ots_behind"):
-        behind = rule.target == "ots_behind"
-        targets = np.array([ots_target(view, goal, params, behind) for view in sheep_seen])
-        has_target = np.ones(len(own), bool)
-    elif rule.target == "plugin":
-        targets, has_target = plugin_targets(
-            rule, sheep_seen, shepherds_seen, seen, params, present
-        )
-    else:
-        alpha = params.alpha if rule.weighted else 0.0
-        targets, has_target = nearer_target(sheep_seen, own, seen, alpha, goal)
+    targets, has_target = shepherd_targets(
+        rule, sheep_seen, shepherds_seen, own, seen, params, present
+    )
     repelled_by = seen
     if rule.occluded_repulsion:
         repelled_by = np.array(
@@ -160,6 +152,21 @@ def shepherd_moves(
         + params.d3 * away_from_goal(own, goal)
         + params.d4 * spread_out(shepherds_seen, goal, params.r_shepherd, params.r_floor, present)
     )
+
+
+def shepherd_targets(rule, sheep_seen, shepherds_seen, own, seen, params: Params, present=None):
+    """(xi_k [M, 2], has_target [M]) by ``rule``'s target rule: Eq. (3) scored over N'_k
+    (alpha if the rule is weighted, else 0), OTS's point (as printed, or behind the
+    straggler), or a plug-in; from each shepherd's view (own [M, 2], seen [M, N])."""
+    goal = np.asarray(params.goal)
+    if rule.target in ("ots_printed", "ots_behind"):
+        behind = rule.target == "ots_behind"
+        targets = np.array([ots_target(view, goal, params, behind) for view in sheep_seen])
+        return targets, np.ones(len(own), bool)
+    if rule.target == "plugin":
+        return plugin_targets(rule, sheep_seen, shepherds_seen, seen, params, present)
+    alpha = params.alpha if rule.weighted else 0.0
+    return nearer_target(sheep_seen, own, seen, alpha, goal)
 
 
 class RuleError(ValueError):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from shepherding.algorithms import Algorithm, lookup
@@ -50,12 +52,17 @@ def simulate(
     if backend == "fast":
         from shepherding.kernel import simulate_fast
 
-        return simulate_fast(rule, sheep, shepherds, params, record, failed, noise)
-    try:
-        return _simulate_reference(rule, sheep, shepherds, params, record, failed, noise)
-    except RuleError as err:
-        trial = f"algo={rule.name} pattern={pattern} M={M} seed={seed} step={err.step}"
-        raise ValueError(f"rule {rule.name} failed in trial {trial}: {err}") from None
+        result = simulate_fast(rule, sheep, shepherds, params, record, failed, noise)
+    else:
+        try:
+            result = _simulate_reference(rule, sheep, shepherds, params, record, failed, noise)
+        except RuleError as err:
+            trial = f"algo={rule.name} pattern={pattern} M={M} seed={seed} step={err.step}"
+            raise ValueError(f"rule {rule.name} failed in trial {trial}: {err}") from None
+    if not record:
+        return result
+    trial = {"algorithm": rule.name, "pattern": pattern, "M": M, "seed": seed, "params": params}
+    return dataclasses.replace(result, trajectory=dataclasses.replace(result.trajectory, **trial))
 
 
 def _noise_steps(blocks):

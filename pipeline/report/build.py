@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.report import figures
+from pipeline.report import figures, gallery, page
 from pipeline.report import sensitivity as sensitivity_section
 from pipeline.report.markdown import markdown_table, render
 from pipeline.report.output import ReportOutput, report_output
@@ -37,8 +37,8 @@ SETTING_RULE = (
 
 
 def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
-    """Write the tables, figures and summary.md into ``options.out_dir``, as one unit
-    (:mod:`pipeline.report.output`)."""
+    """Write the tables, figures, summary.md, the animations and index.html into
+    ``options.out_dir``, as one unit (:mod:`pipeline.report.output`)."""
     covers = {
         "results_dir": str(trials_root(options.results_dir)),
         "filter": options.filter_text(),
@@ -70,7 +70,9 @@ def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
     shown = at_setting(trials, setting)
     note = f"model_version {shown['model_version'].max()}; parameters: {departures(shown)}"
     progress("drawing fig2_performance.png")
-    figures.fig2_performance(at_setting(summary, setting), out.path("fig2_performance.png"), note)
+    figures.fig2_performance(
+        at_setting(summary, setting), out.path("fig2_performance.png"), in_words(shown)
+    )
     notes = [
         SETTING_RULE,
         f"- `fig2_performance.png`: {note}.\n",
@@ -89,6 +91,19 @@ def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
         "figures": notes,
     }
     out.write_text("summary.md", render(info, summary, pairs))
+    clips = gallery.make_clips(shown, Path(options.out_dir), out, progress)
+    progress("writing index.html")
+    out.write_text("index.html", page.render(info, summary, pairs, list(out.names), clips))
+
+
+def in_words(shown: pd.DataFrame) -> str:
+    """The figure setting of ``shown`` trials as a sentence for a figure's title."""
+    words = departures(shown)
+    version = f"model version {shown['model_version'].max()}"
+    if words == "the paper's values":
+        return f"All trials at the paper's parameter values (Section 4.1); {version}."
+    changed = words.removeprefix("differs from the paper's in ")
+    return f"Parameters as in the paper except {changed}; {version}."
 
 
 def _fig1(trials, shown, requested, out: ReportOutput, progress) -> str:
@@ -120,10 +135,7 @@ def _fig1(trials, shown, requested, out: ReportOutput, progress) -> str:
         )
     patterns = [p for p in PATTERNS if p in set(trials["pattern"])]
     algos = order(trials["algo"])
-    first = shown.iloc[0]
-    goal = (first["goal_x"], first["goal_y"])
-    target = out.path("fig1_trajectories.png")
-    figures.fig1_trajectories(replays, patterns, algos, goal, first["goal_radius"], M, target)
+    figures.fig1_trajectories(replays, patterns, algos, M, out.path("fig1_trajectories.png"))
     columns = ["algo", "pattern", "M", "seed", "stored steps", "re-run steps", "reproduced"]
     table = ordered(pd.DataFrame(rows, columns=columns), ["pattern", "algo"])
     return (
