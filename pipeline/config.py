@@ -73,8 +73,7 @@ def trial_specs(cfg) -> list[TrialSpec]:
     params = params_from_cfg(cfg)
     _check_faults(params.fault_count, M)
     patterns = list(cfg.pattern.names)
-    for pattern in patterns:
-        check_trial(pattern=pattern)
+    _check_patterns(patterns)
     seeds = range(cfg.seed_offset, cfg.seed_offset + cfg.n_seeds)
     return [TrialSpec(algo, p, M, s, params) for p in patterns for s in seeds]
 
@@ -155,6 +154,8 @@ def _check_value(key: str, value) -> None:
     elif group in ("faults", "noise") and key != ONLY_BELOW_M:
         allowed = ", ".join(k for k in (*ROBUSTNESS, ONLY_BELOW_M) if k.startswith(group))
         raise ValueError(f"{key!r} is not a setting: {group} has {allowed}")
+    elif key == "pattern.names":
+        _check_patterns(list(value))
     elif key == "algo.name":
         check_trial(algorithm=value)
     elif group == "executor" and name in ("n_jobs", "batch_size", "n_workers"):
@@ -177,6 +178,17 @@ def _config_names(message: str) -> str:
         if message.startswith(f"{field}="):
             return key + message[len(field) :]
     return message
+
+
+def _check_patterns(names: list) -> None:
+    """Known placements, each at most once (a trial is stored once under its key)."""
+    for pattern in names:
+        check_trial(pattern=pattern)
+    twice = sorted({p for p in names if names.count(p) > 1})
+    if twice:
+        raise ValueError(
+            f"pattern.names={names} names {', '.join(twice)} more than once: give each once"
+        )
 
 
 def _check_faults(k, M) -> None:

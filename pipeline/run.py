@@ -3,8 +3,9 @@
     python -m pipeline.run -m algo=proposed,fat,fat_occ,ots M=1,3,5,10
     python -m pipeline.run -m +experiment=paper
 
-Each Hydra job looks up which of its trials are stored, runs only the rest on the
-configured executor, and writes each result atomically as it arrives.
+Each Hydra job looks up which of its trials are stored (reading the key column of its
+folders), runs only the rest on the configured executor, writes arriving results in
+batches (a segment file at least every 2 s), and compacts its folders at the end.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import hydra
 from tqdm import tqdm
 
 import shepherding
-from pipeline import store
+from pipeline import compact, store
 from pipeline.config import preflight, robustness_label, skip_note, trial_specs
 from pipeline.executors import run_dask, run_local
 
@@ -39,27 +40,22 @@ def run_job(cfg) -> dict:
     }
     stored, damaged = set(), []
     for folder in folders.values():
-        store.remove_temporaries(folder)
-        rows, bad = store.load_partition(results_dir, folder)
-        stored |= set(rows["trial_key"])
-        damaged += bad
-    for path in damaged:
-        print(f"damaged trial file {path}: recomputing", file=sys.stderr)
+        keys, scan = store.stored_keys(results_dir, folder, [s.key for s in specs])
+        stored |= keys
+        damaged += scan.damaged
+        _name_once(scan)
     todo = [s for s in specs if cfg.force or s.key not in stored]
     label = " ".join([f"{cfg.algo.name} M={cfg.M}", *robustness_label(specs[0].params)])
     results = _execute(todo, cfg.executor)
-    with tqdm(total=len(todo), desc=label, unit="trial", file=sys.stderr, disable=not todo) as bar:
-        written = {pattern: [] for pattern in folders}
-        try:
-            for rows in results:
-                for row in rows:
-                    row = {**row, **_provenance()}
-                    store.write_trial(results_dir, row)
-                    written[row["pattern"]].append(row)
-                bar.update(len(rows))
-        finally:
-            for pattern, rows in written.items():
-                store.remember(results_dir, folders[pattern], rows)
+    bar = tqdm(total=len(todo), desc=label, unit="trial", file=sys.stderr, disable=not todo)
+    with bar, store.SegmentWriter(results_dir) as writer:
+        for rows in results:
+            writer.append({**row, **_provenance()} for row in rows)
+            bar.update(len(rows))
+    if writer.stored:
+        for folder in folders.values():
+            for line in compact.compact_partition(results_dir, folder).lines():
+                print(line, file=sys.stderr)
     counts = {
         "total": len(specs),
         "ran": len(todo),
@@ -71,6 +67,27 @@ def run_job(cfg) -> dict:
         f"{counts['stored']} already stored; results in {store.trials_root(results_dir)}"
     )
     return counts
+
+
+_NAMED: set = set()
+
+
+def _name_once(scan: store.Scan) -> None:
+    """Say once per process which files of a folder are not counted, and why."""
+    for path in scan.damaged:
+        if path not in _NAMED:
+            print(
+                f"damaged trial file {path}: not counted; this job recomputes any of its "
+                "trials it held, and compaction moves it to damaged/",
+                file=sys.stderr,
+            )
+    for path in scan.misplaced:
+        if path not in _NAMED:
+            print(f"misplaced trial file {path}: another folder's; not counted", file=sys.stderr)
+    for path in scan.foreign:
+        if path not in _NAMED:
+            print(f"{path}: not a trial file of this store; skipped", file=sys.stderr)
+    _NAMED.update(scan.damaged + scan.misplaced + scan.foreign)
 
 
 def _execute(todo, executor):

@@ -1,47 +1,67 @@
-"""Per-trial Parquet storage: one file per trial in Hive folders, written atomically.
+"""Trial storage: Parquet files in Hive folders, written in batches and compacted.
 
-Layout: ``<results_dir>/trials/algo=<a>/pattern=<p>/M=<m>/<trial_key>.parquet``. The
-partition keys live in the folder names only, so ``pandas.read_parquet`` and
-``pyarrow.dataset`` read the tree as one table. Files carry page checksums, so damage
-anywhere in a file is detected when it is read. ``<results_dir>/cache/`` keeps, per
-folder, the rows already verified, so they are not read again (it is only a cache:
-deleting it loses nothing).
+Layout: ``<results_dir>/trials/algo=<a>/pattern=<p>/M=<m>/`` holds three kinds of file,
+all one table to ``pandas.read_parquet``, ``pyarrow.dataset``, DuckDB and Polars (the
+partition keys live in the folder names only):
 
-Schema evolution: files and caches written before the robustness fields existed lack
-their columns; they are read with those columns at the plain model's values
+- ``seg-*.parquet``: a write-ahead segment, one batch of rows as the driver received
+  them (:class:`SegmentWriter`);
+- ``part-*.parquet``: a compacted file, segments merged and sorted by seed
+  (:func:`compact_partition`);
+- ``<trial_key>.parquet``: one trial, as stores written before segments existed; read
+  as they are, merged by the next compaction.
+
+Every file is written to a temporary ``.tmp-<pid>-<random>-<host>.part`` beside it and
+renamed, so a reader sees a file whole or not at all, and carries page checksums, so
+damage is detected when it is read. A segment or compacted file records its partition
+in its footer (``shepherding.partition``): one found in another folder is misplaced,
+never counted. Overlapping writers may store a trial twice; every reader here keeps one
+row per ``trial_key`` (the latest ``created_at``), and compaction removes the others.
+There is no cache: lookups read the key column, reports read every file in full.
+
+Schema evolution: files written before the robustness fields existed lack their
+columns; they are read with those columns at the plain model's values
 (:data:`shepherding.params.EXTENSION_DEFAULTS`), which is what those trials ran, and
-keep their trial keys (a key leaves such fields out at their defaults), so nothing
-stored is recomputed.
+keep their trial keys, so nothing stored is recomputed.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import re
+import secrets
+import socket
+import threading
+import time
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
+from typing import NamedTuple
 
-import numpy as np
-import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-from shepherding import Params
+from pipeline.trial_rows import TrialSpec, params_from_columns
+from shepherding import MODEL_VERSION, Params
 from shepherding.params import EXTENSION_DEFAULTS
 
 PARTITIONING = ds.partitioning(
     pa.schema([("algo", pa.string()), ("pattern", pa.string()), ("M", pa.int64())]), flavor="hive"
 )
 _PARAM_TYPES = {"int": pa.int64(), "float": pa.float64(), "str": pa.string()}
+# What a trial measured: the stored result columns, in this order, after the seed.
+RESULT_FIELDS = [
+    ("success", pa.bool_()),
+    ("steps", pa.int64()),
+    ("path_length", pa.float64()),
+    ("sheep_in_goal", pa.int64()),
+]
 FILE_SCHEMA = pa.schema(
-    [
-        ("seed", pa.int64()),
-        ("success", pa.bool_()),
-        ("steps", pa.int64()),
-        ("path_length", pa.float64()),
-        ("sheep_in_goal", pa.int64()),
-    ]
+    [("seed", pa.int64())]
+    + RESULT_FIELDS
     + [(f.name, _PARAM_TYPES[f.type]) for f in dataclasses.fields(Params) if f.name != "goal"]
     + [
         ("goal_x", pa.float64()),
@@ -54,7 +74,18 @@ FILE_SCHEMA = pa.schema(
         ("wall_time_s", pa.float64()),
     ]
 )
-TEMP_PREFIX = ".tmp-"  # + pid + final name + ".part": never matches *.parquet
+
+SEGMENT_PREFIX, COMPACTED_PREFIX = "seg-", "part-"
+LEGACY_NAME = re.compile(r"^[0-9a-f]{24}\.parquet$")
+TEMP_PREFIX, TEMP_SUFFIX = ".tmp-", ".part"  # never matches *.parquet, hidden from readers
+TEMP_NAME = re.compile(r"^\.tmp-(\d+)-[0-9a-f]{8}-(.*)\.part$")
+TEMP_MAX_AGE_S = 3600.0  # a temporary this old is abandoned whoever wrote it
+JOURNAL_PREFIX, LOCK_NAME = ".compact-", ".lock"
+PARTITION_META = b"shepherding.partition"
+ROW_GROUP_ROWS = 131_072
+MAX_FILE_ROWS = 1_048_576  # a compacted file never grows beyond this; later ones start beside it
+TIER_RATIO = 4  # a compacted file is merged again while it is at most 4x what joins it
+HOST = socket.gethostname()
 
 
 def trials_root(results_dir) -> Path:
@@ -65,100 +96,277 @@ def partition_dir(results_dir, algo: str, pattern: str, M: int) -> Path:
     return trials_root(results_dir) / f"algo={algo}" / f"pattern={pattern}" / f"M={M}"
 
 
+def partitions(results_dir) -> list[Path]:
+    """Every trial folder algo=*/pattern=*/M=* under the store."""
+    return sorted(p for p in trials_root(results_dir).glob("algo=*/pattern=*/M=*") if p.is_dir())
+
+
+def partition_of(results_dir, folder: Path) -> dict:
+    """{'algo', 'pattern', 'M'} from a trial folder's path."""
+    parts = dict(p.split("=", 1) for p in Path(folder).relative_to(trials_root(results_dir)).parts)
+    return {"algo": parts["algo"], "pattern": parts["pattern"], "M": int(parts["M"])}
+
+
+# ---------------------------------------------------------------- writing
+
+
+def write_rows(results_dir, rows: list[dict], prefix: str = SEGMENT_PREFIX) -> list[Path]:
+    """Store rows (dicts as made by :func:`pipeline.trial_rows.trial_row` plus provenance)
+    as one new segment file per partition, each atomically. An OSError (disk full,
+    read-only store) propagates, and no partial file is left behind."""
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        groups.setdefault((row["algo"], row["pattern"], row["M"]), []).append(row)
+    written = []
+    for (algo, pattern, M), group in groups.items():
+        folder = partition_dir(results_dir, algo, pattern, M)
+        table = pa.Table.from_pylist(
+            [{k: r[k] for k in FILE_SCHEMA.names} for r in group], schema=FILE_SCHEMA
+        )
+        meta = partition_meta(algo, pattern, M)
+        written.append(_write_file(table, folder, new_name(prefix), meta))
+    return written
+
+
 def write_trial(results_dir, row: dict) -> Path:
-    """Store one trial row atomically (temporary file in the same folder, then rename)."""
-    folder = partition_dir(results_dir, row["algo"], row["pattern"], row["M"])
+    """Store one trial row as its own segment (tests and small tools)."""
+    return write_rows(results_dir, [row])[0]
+
+
+def new_name(prefix: str) -> str:
+    """Unique, and in creation order by name: <prefix><time ns, hex>-<random>.parquet."""
+    return f"{prefix}{time.time_ns():016x}-{secrets.token_hex(6)}.parquet"
+
+
+def partition_meta(algo: str, pattern: str, M: int) -> dict:
+    """The footer entry naming a file's partition."""
+    return {PARTITION_META: f"algo={algo}/pattern={pattern}/M={M}".encode()}
+
+
+def temp_path(folder: Path) -> Path:
+    return folder / f"{TEMP_PREFIX}{os.getpid()}-{secrets.token_hex(4)}-{HOST}{TEMP_SUFFIX}"
+
+
+def write_temp(table: pa.Table, folder: Path, metadata: dict) -> Path:
+    """``table`` as a finished Parquet file under a temporary name in ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
-    table = pa.Table.from_pylist([{k: row[k] for k in FILE_SCHEMA.names}], schema=FILE_SCHEMA)
-    final = folder / f"{row['trial_key']}.parquet"
-    temp = folder / f"{TEMP_PREFIX}{os.getpid()}-{final.name}.part"
-    pq.write_table(table, temp, write_page_checksum=True)
-    os.replace(temp, final)
-    return final
-
-
-def remove_temporaries(folder: Path) -> None:
-    """Delete half-written files an interrupted run left in ``folder`` (never a finished
-    trial)."""
-    for temp in folder.glob(f"{TEMP_PREFIX}*"):
+    temp = temp_path(folder)
+    try:
+        pq.write_table(
+            table.replace_schema_metadata(metadata),
+            temp,
+            compression="zstd",
+            row_group_size=ROW_GROUP_ROWS,
+            write_page_checksum=True,
+        )
+    except BaseException:
         temp.unlink(missing_ok=True)
+        raise
+    return temp
 
 
-def remember(results_dir, folder: Path, rows: list[dict]) -> None:
-    """Add rows just written to ``folder`` to its cache, so they are not read back."""
-    if not rows:
-        return
-    new = pa.Table.from_pylist(
-        [{k: r[k] for k in FILE_SCHEMA.names} for r in rows], schema=FILE_SCHEMA
-    ).to_pandas()
-    stats = [(folder / f"{key}.parquet").stat() for key in new["trial_key"]]
-    new["_file"] = [f"{key}.parquet" for key in new["trial_key"]]
-    new["_size"] = [st.st_size for st in stats]
-    new["_mtime_ns"] = [st.st_mtime_ns for st in stats]
-    cached = _read_cache(results_dir, folder)
-    kept = cached.loc[~cached["_file"].isin(new["_file"]).to_numpy(dtype=bool)]
-    write_cache(results_dir, folder, pd.concat([kept, new], ignore_index=True))
+def _write_file(table: pa.Table, folder: Path, name: str, metadata: dict) -> Path:
+    temp = write_temp(table, folder, metadata)
+    try:
+        os.replace(temp, folder / name)
+    except BaseException:
+        temp.unlink(missing_ok=True)
+        raise
+    return folder / name
 
 
-def write_cache(results_dir, folder: Path, rows: pd.DataFrame) -> None:
-    """Store ``folder``'s verified rows, with each file's size and mtime, atomically."""
-    target = cache_path(results_dir, folder)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    temp = target.with_name(f"{TEMP_PREFIX}{os.getpid()}-{target.name}.part")
-    pq.write_table(
-        pa.Table.from_pandas(rows, schema=_CACHE_SCHEMA, preserve_index=False),
-        temp,
-        write_page_checksum=True,
-    )
-    os.replace(temp, target)
+class SegmentWriter:
+    """Rows arriving from workers, buffered and written as segments: whenever
+    ``max_rows`` are waiting, at least every ``max_seconds`` (a background thread keeps
+    time while the caller waits for workers), and on :meth:`close`. A kill -9 loses at
+    most the rows of the last ``max_seconds``. ``stored`` counts rows durably written.
+    An OSError of a write propagates from :meth:`append` or :meth:`close`; the rows it
+    could not write stay buffered (the next flush retries them). A trial key appended
+    twice is written once."""
+
+    def __init__(self, results_dir, max_rows: int = 2048, max_seconds: float = 2.0):
+        self.results_dir, self.max_rows, self.max_seconds = results_dir, max_rows, max_seconds
+        self.stored = 0
+        self._buffer: list[dict] = []
+        self._keys: set[str] = set()
+        self._since = 0.0
+        self._error: BaseException | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._timer = threading.Thread(target=self._keep_time, daemon=True)
+        self._timer.start()
+
+    def append(self, rows: Iterable[dict]) -> None:
+        self._raise_pending()
+        with self._lock:
+            for row in rows:
+                if row["trial_key"] not in self._keys:
+                    self._keys.add(row["trial_key"])
+                    self._since = self._since if self._buffer else time.monotonic()
+                    self._buffer.append(row)
+            if len(self._buffer) >= self.max_rows:
+                self._flush()
+
+    def close(self) -> None:
+        """Write what is buffered and stop the timer (idempotent)."""
+        self._stop.set()
+        if self._timer.is_alive():
+            self._timer.join()
+        self._raise_pending()
+        with self._lock:
+            self._flush()
+
+    def __enter__(self) -> SegmentWriter:
+        return self
+
+    def __exit__(self, kind, error, trace) -> None:
+        if error is None or not isinstance(error, OSError):
+            self.close()  # also on Ctrl-C: keep what has arrived
+        else:
+            self._stop.set()
+
+    def _flush(self) -> None:
+        if self._buffer:
+            write_rows(self.results_dir, self._buffer)
+            self.stored += len(self._buffer)
+            self._buffer = []
+
+    def _keep_time(self) -> None:
+        while not self._stop.wait(self.max_seconds / 4):
+            with self._lock:
+                if self._buffer and time.monotonic() - self._since >= self.max_seconds:
+                    try:
+                        self._flush()
+                    except BaseException as err:  # handed to the caller's thread
+                        self._error = err
+                        return
+
+    def _raise_pending(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
 
 
-def cache_path(results_dir, folder: Path) -> Path:
-    return (
-        Path(results_dir) / "cache" / folder.relative_to(trials_root(results_dir)) / "rows.parquet"
-    )
+# ---------------------------------------------------------------- reading
 
 
-def load_partition(results_dir, folder: Path) -> tuple[pd.DataFrame, list[Path]]:
-    """(rows of every intact trial file in ``folder``, paths of damaged ones).
+class Scan(NamedTuple):
+    """What one trial folder holds: ``table`` of its valid rows (one per trial key), and
+    the files not counted: ``damaged`` (unreadable or not this store's schema),
+    ``misplaced`` (a trial file of another folder), ``foreign`` (not a trial file of
+    this store at all); ``files`` read and ``duplicates``, rows of a key already read."""
 
-    A file is read in full, page checksums verified, the first time it is seen or when
-    its size or mtime changes; its row is then kept in a per-folder cache, so a store of
-    thousands of one-row files reads in about a second. The cache is refreshed here.
-    """
-    listing = {p.name: p.stat() for p in folder.glob("*.parquet")} if folder.is_dir() else {}
-    cached = _read_cache(results_dir, folder)
-    stats = zip(cached["_file"], cached["_size"], cached["_mtime_ns"], strict=True)
-    unchanged = [
-        name in listing and (listing[name].st_size, listing[name].st_mtime_ns) == (size, mtime)
-        for name, size, mtime in stats
-    ]
-    fresh = cached.loc[np.array(unchanged, dtype=bool)]
-    known = set(fresh["_file"])
-    new_tables, damaged = [], []
-    for name in sorted(set(listing) - known):
-        path = folder / name
+    table: pa.Table
+    damaged: list[Path]
+    misplaced: list[Path]
+    foreign: list[Path]
+    files: int
+    duplicates: int
+
+
+def scan_partition(results_dir, folder: Path, columns: list[str] | None = None) -> Scan:
+    """Read ``folder``'s files (only ``columns`` of segments and compacted files, page
+    checksums verified), one row per trial key; nothing is written."""
+    columns = FILE_SCHEMA.names if columns is None else columns
+    schema = pa.schema([FILE_SCHEMA.field(c) for c in columns])
+    tables, damaged, misplaced, foreign = [], [], [], []
+    for path, kind in trial_files(folder, foreign):
         try:
-            parquet = pq.ParquetFile(path, page_checksum_verification=True)
-            table = upgrade(parquet.read(use_threads=False))
-            if table.schema != FILE_SCHEMA:
-                raise ValueError("not this store's schema")
-            if table.num_rows != 1 or table["trial_key"][0].as_py() != path.stem:
-                raise ValueError("not one row of this trial")
+            table = read_file(results_dir, path, kind, columns)
+        except MisplacedError:
+            misplaced.append(path)
         except (OSError, ValueError, pa.ArrowException):
             damaged.append(path)
+        else:
+            tables.append(table)
+    table = pa.concat_tables(tables) if tables else schema.empty_table()
+    unique = one_row_per_key(table)
+    duplicates = table.num_rows - unique.num_rows
+    return Scan(unique, damaged, misplaced, foreign, len(tables), duplicates)
+
+
+def one_row_per_key(table: pa.Table) -> pa.Table:
+    """``table`` keeping, for a trial key stored more than once, its latest row (by
+    created_at, when read)."""
+    keys = table["trial_key"]
+    if pc.count_distinct(keys).as_py() == table.num_rows:
+        return table
+    order = [("trial_key", "ascending")]
+    if "created_at" in table.column_names:
+        order.append(("created_at", "descending"))
+    table = table.take(pc.sort_indices(table, sort_keys=order))
+    keys = table["trial_key"].combine_chunks()
+    first = pc.not_equal(keys[1:], keys[:-1])
+    return table.filter(pa.concat_arrays([pa.array([True]), first.combine_chunks()]))
+
+
+class MisplacedError(Exception):
+    """A trial file whose content says it belongs to another folder."""
+
+
+def trial_files(folder: Path, foreign: list[Path]) -> list[tuple[Path, str]]:
+    """(path, kind) of the trial files in ``folder``, compacted first; any other
+    ``*.parquet`` entry is appended to ``foreign``."""
+    try:
+        entries = sorted(os.scandir(folder), key=lambda e: e.name)
+    except (FileNotFoundError, NotADirectoryError):
+        return []
+    found = {"compacted": [], "segment": [], "legacy": []}
+    for entry in entries:
+        if not entry.name.endswith(".parquet"):
             continue
-        stat = listing[name]
-        new_tables.append(
-            table.append_column("_file", pa.array([name]))
-            .append_column("_size", pa.array([stat.st_size], pa.int64()))
-            .append_column("_mtime_ns", pa.array([stat.st_mtime_ns], pa.int64()))
-        )
-    new_rows = [pa.concat_tables(new_tables).to_pandas()] if new_tables else []
-    rows = pd.concat([fresh, *new_rows], ignore_index=True) if new_rows else fresh
-    if new_rows or len(fresh) != len(cached):
-        write_cache(results_dir, folder, rows)
-    return rows.drop(columns=list(_FILE_STAT)), damaged
+        kind = _kind(entry.name)
+        if kind is None or not entry.is_file(follow_symlinks=False):
+            foreign.append(Path(entry.path))
+        else:
+            found[kind].append((Path(entry.path), kind))
+    return found["compacted"] + found["segment"] + found["legacy"]
+
+
+def _kind(name: str) -> str | None:
+    if name.startswith(COMPACTED_PREFIX):
+        return "compacted"
+    if name.startswith(SEGMENT_PREFIX):
+        return "segment"
+    return "legacy" if LEGACY_NAME.match(name) else None
+
+
+def read_file(results_dir, path: Path, kind: str, columns: list[str]) -> pa.Table:
+    parquet = pq.ParquetFile(path, page_checksum_verification=True)
+    if kind == "legacy":
+        return _read_legacy(results_dir, path, parquet).select(columns)
+    found = (parquet.schema_arrow.metadata or {}).get(PARTITION_META)
+    if {PARTITION_META: found} != partition_meta(**partition_of(results_dir, path.parent)):
+        raise MisplacedError
+    if upgrade(parquet.schema_arrow.empty_table()).schema.remove_metadata() != FILE_SCHEMA:
+        raise ValueError("not this store's schema")
+    missing = [c for c in columns if c not in parquet.schema_arrow.names]
+    table = parquet.read([c for c in columns if c not in missing], use_threads=False)
+    return upgrade(table, pa.schema([FILE_SCHEMA.field(c) for c in columns])).select(columns)
+
+
+def _read_legacy(results_dir, path: Path, parquet: pq.ParquetFile) -> pa.Table:
+    """A one-trial file of the old layout: one row whose key is the file's name and
+    follows from the folder's algo, pattern, M and the row's own seed and parameters."""
+    table = upgrade(parquet.read(use_threads=False)).replace_schema_metadata(None)
+    if table.schema != FILE_SCHEMA:
+        raise ValueError("not this store's schema")
+    if table.num_rows != 1 or table["trial_key"][0].as_py() != path.stem:
+        raise ValueError("not one row of this trial")
+    row = table.to_pylist()[0]
+    if row["model_version"] == MODEL_VERSION:
+        where = partition_of(results_dir, path.parent)
+        spec = TrialSpec(where["algo"], where["pattern"], where["M"], row["seed"], _params(row))
+        if spec.key != path.stem:
+            raise MisplacedError
+    return table
+
+
+def _params(row: dict) -> Params:
+    try:
+        return params_from_columns(row)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"parameters not valid: {err}") from None
 
 
 def upgrade(table: pa.Table, schema: pa.Schema = None) -> pa.Table:
@@ -167,7 +375,7 @@ def upgrade(table: pa.Table, schema: pa.Schema = None) -> pa.Table:
     other difference is left for the caller's schema check to refuse."""
     schema = FILE_SCHEMA if schema is None else schema
     for name, default in EXTENSION_DEFAULTS.items():
-        if name not in table.column_names:
+        if name not in table.column_names and name in schema.names:
             field = schema.field(name)
             table = table.append_column(field, pa.array([default] * table.num_rows, field.type))
     if sorted(table.column_names) == sorted(schema.names):
@@ -175,39 +383,63 @@ def upgrade(table: pa.Table, schema: pa.Schema = None) -> pa.Table:
     return table
 
 
-def _read_cache(results_dir, folder: Path) -> pd.DataFrame:
-    try:
-        table = pq.read_table(cache_path(results_dir, folder), page_checksum_verification=True)
-        table = upgrade(table, _CACHE_SCHEMA)
-        if table.schema != _CACHE_SCHEMA:
-            raise ValueError("not this store's cache")
-        return table.to_pandas()
-    except (OSError, ValueError, pa.ArrowException):
-        return _CACHE_SCHEMA.empty_table().to_pandas()
+def stored_keys(results_dir, folder: Path, keys: Iterable[str]) -> tuple[set[str], Scan]:
+    """Which of ``keys`` ``folder`` holds (its key column only), and the scan."""
+    scan = scan_partition(results_dir, folder, ["trial_key"])
+    wanted = pa.array(list(keys), pa.string())
+    found = wanted.filter(pc.is_in(wanted, value_set=scan.table["trial_key"]))
+    return set(found.to_pylist()), scan
 
 
-def partitions(results_dir) -> list[Path]:
-    """Every trial folder algo=*/pattern=*/M=* under the store."""
-    return sorted(trials_root(results_dir).glob("algo=*/pattern=*/M=*"))
+def stored_rows(results_dir, folder: Path, keys: Iterable[str]) -> pa.Table:
+    """The stored rows of ``keys`` in ``folder`` (a job's own trials, e.g. after a pilot
+    stage), one per key; damaged, misplaced and foreign files are left out."""
+    table = scan_partition(results_dir, folder).table
+    return table.filter(pc.is_in(table["trial_key"], value_set=pa.array(list(keys), pa.string())))
 
 
-def read_trials(results_dir) -> tuple[pd.DataFrame, list[Path]]:
-    """Every stored trial as one table with plain partition columns algo, pattern, M,
-    and the damaged files that were skipped (each named in a warning)."""
+def count_trials(results_dir) -> int:
+    """How many trials the store holds durably (one per key, valid files only)."""
+    return sum(
+        scan_partition(results_dir, f, ["trial_key"]).table.num_rows
+        for f in partitions(results_dir)
+    )
+
+
+def read_trials(results_dir) -> tuple:
+    """Every stored trial as one pandas table with plain partition columns algo, pattern,
+    M (rows by partition, seed, key), and the damaged files that were skipped. Every
+    file is read in full with page checksums verified; each damaged, misplaced or
+    foreign file is named in a warning."""
     tables, damaged = [], []
     for folder in partitions(results_dir):
-        rows, bad = load_partition(results_dir, folder)
-        keys = dict(
-            part.split("=", 1) for part in folder.relative_to(trials_root(results_dir)).parts
-        )
-        tables.append(rows.assign(algo=keys["algo"], pattern=keys["pattern"], M=int(keys["M"])))
-        damaged += bad
-    for path in damaged:
-        warnings.warn(f"skipping damaged trial file {path}", stacklevel=2)
-    empty = pa.schema(list(PARTITIONING.schema) + list(FILE_SCHEMA)).empty_table().to_pandas()
-    table = pd.concat(tables, ignore_index=True) if tables else empty
-    return table[empty.columns], damaged
+        scan = scan_partition(results_dir, folder)
+        tables.append(_with_partition(scan.table, partition_of(results_dir, folder)))
+        damaged += scan.damaged
+        for message in problems(scan):
+            warnings.warn(message, stacklevel=2)
+    schema = pa.schema(list(PARTITIONING.schema) + list(FILE_SCHEMA))
+    table = pa.concat_tables(tables) if tables else schema.empty_table()
+    return table.to_pandas(), damaged
 
 
-_FILE_STAT = {"_file": pa.string(), "_size": pa.int64(), "_mtime_ns": pa.int64()}
-_CACHE_SCHEMA = pa.schema(list(FILE_SCHEMA) + list(_FILE_STAT.items()))
+def problems(scan: Scan) -> list[str]:
+    """One line per file of ``scan`` that was not counted."""
+    return (
+        [f"skipping damaged trial file {p}" for p in scan.damaged]
+        + [f"skipping misplaced trial file {p}: it is another folder's" for p in scan.misplaced]
+        + [f"skipping {p}: not a trial file of this store" for p in scan.foreign]
+    )
+
+
+def _with_partition(table: pa.Table, where: dict) -> pa.Table:
+    """``table`` sorted by seed and key, with constant columns algo, pattern, M first."""
+    table = table.take(pc.sort_indices(table, [("seed", "ascending"), ("trial_key", "ascending")]))
+    n = table.num_rows
+    front = [
+        pa.array([where["algo"]] * n, pa.string()),
+        pa.array([where["pattern"]] * n, pa.string()),
+        pa.array([where["M"]] * n, pa.int64()),
+    ]
+    schema = pa.schema(list(PARTITIONING.schema) + list(table.schema))
+    return pa.Table.from_arrays(front + table.columns, schema=schema)

@@ -1,0 +1,252 @@
+"""``python -m pipeline.compact [results_dir=results]``: merge each trial folder's segments
+(and one-trial files of the old layout) into compacted files sorted by seed.
+
+A compaction, under the folder's lock (``.lock``, so overlapping runs take turns):
+
+1. repairs what an interrupted one left (its journal, below) and removes temporaries
+   that are provably abandoned (their writer's pid is gone on this host, or they are
+   older than an hour);
+2. reads its inputs in full (page checksums verified): every segment and old-layout
+   file, and the compacted files at most 4x the size of what joins them (so files grow
+   geometrically and a row is rewritten O(log n) times); a damaged input is moved to
+   ``<results_dir>/damaged/``, a misplaced or foreign file is left where it is;
+3. writes the merged rows, one per trial key, as finished temporaries, then a journal
+   ``.compact-*.json`` naming them and the inputs, renames them into place, deletes the
+   inputs and the journal.
+
+A kill -9 at any step loses nothing: before the journal, the inputs are untouched;
+after it, the next compaction (or run of the same folder) finishes the renames and
+deletions. In between, the package's readers keep one row per trial key anyway.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from pipeline import store
+
+
+@dataclass
+class Compaction:
+    """What compacting one or more folders did."""
+
+    merged: int = 0  # input files merged and removed
+    written: int = 0  # compacted files written
+    rows: int = 0  # trials in the written files
+    moved: list[tuple[Path, Path]] = field(default_factory=list)  # damaged: (from, to)
+    misplaced: list[Path] = field(default_factory=list)
+    foreign: list[Path] = field(default_factory=list)
+
+    def add(self, other: Compaction) -> None:
+        self.merged += other.merged
+        self.written += other.written
+        self.rows += other.rows
+        self.moved += other.moved
+        self.misplaced += other.misplaced
+        self.foreign += other.foreign
+
+    def lines(self) -> list[str]:
+        """One line per file left out of the merge."""
+        return (
+            [f"damaged trial file {a}: moved to {b}" for a, b in self.moved]
+            + [f"misplaced trial file {p}: another folder's; left as it is" for p in self.misplaced]
+            + [f"{p}: not a trial file of this store; left as it is" for p in self.foreign]
+        )
+
+
+@contextmanager
+def partition_lock(folder: Path):
+    """Exclusive lock on ``folder`` among processes of this host (flock)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / store.LOCK_NAME, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def compact_partition(results_dir, folder: Path) -> Compaction:
+    """Compact one trial folder (see the module docstring)."""
+    with partition_lock(folder):
+        repair(folder)
+        return _merge(results_dir, folder)
+
+
+def compact_store(results_dir, progress: bool = False) -> Compaction:
+    """Compact every trial folder of the store."""
+    done = Compaction()
+    folders = store.partitions(results_dir)
+    bar = tqdm(folders, "compact", unit="folder", disable=not progress, file=sys.stderr)
+    for folder in bar:
+        done.add(compact_partition(results_dir, folder))
+    return done
+
+
+def repair(folder: Path) -> None:
+    """Finish (or undo) an interrupted compaction of ``folder`` and remove abandoned
+    temporaries. Call under the folder's lock."""
+    for journal in sorted(folder.glob(f"{store.JOURNAL_PREFIX}*.json")):
+        try:
+            plan = json.loads(journal.read_text())
+            outputs, inputs = plan["outputs"], plan["inputs"]
+        except (OSError, ValueError, KeyError, TypeError):
+            journal.unlink()  # written whole by a rename, so never torn: not ours
+            continue
+        if all((folder / t).exists() or (folder / f).exists() for t, f in outputs):
+            for temp, final in outputs:  # every output is whole: roll forward
+                if (folder / temp).exists():
+                    os.replace(folder / temp, folder / final)
+            for name in inputs:
+                (folder / name).unlink(missing_ok=True)
+        else:  # a temporary was lost before its rename, so no input was deleted yet
+            for temp, final in outputs:
+                (folder / temp).unlink(missing_ok=True)
+                (folder / final).unlink(missing_ok=True)
+        journal.unlink()
+    for temp in folder.glob(f"{store.TEMP_PREFIX}*"):
+        if abandoned(temp):
+            temp.unlink(missing_ok=True)
+
+
+def abandoned(temp: Path, now: float | None = None) -> bool:
+    """A temporary whose writer is provably gone: its pid is not alive on this host,
+    or it is older than :data:`store.TEMP_MAX_AGE_S` (any host)."""
+    try:
+        age = (time.time() if now is None else now) - temp.stat().st_mtime
+    except FileNotFoundError:
+        return False
+    if age > store.TEMP_MAX_AGE_S:
+        return True
+    match = store.TEMP_NAME.match(temp.name)
+    if match is None or match.group(2) != store.HOST:
+        return False
+    try:
+        os.kill(int(match.group(1)), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
+
+
+def _merge(results_dir, folder: Path) -> Compaction:
+    done = Compaction()
+    files = store.trial_files(folder, done.foreign)
+    small = [p for p, kind in files if kind != "compacted"]
+    if not small:
+        return done
+    sizes = {}
+    for path, kind in files:
+        if kind == "compacted":
+            try:
+                sizes[path] = pq.ParquetFile(path).metadata.num_rows
+            except (OSError, ValueError, pa.ArrowException):
+                small.append(path)  # read in full below, where its damage is handled
+    joining = len(small)
+    inputs = list(small)
+    for path, rows in sorted(sizes.items(), key=lambda item: item[1]):
+        if rows >= store.MAX_FILE_ROWS or rows > store.TIER_RATIO * joining:
+            break
+        inputs.append(path)
+        joining += rows
+    kinds = dict(files)
+    tables, merged = [], []
+    for path in inputs:
+        try:
+            tables.append(store.read_file(results_dir, path, kinds[path], store.FILE_SCHEMA.names))
+        except store.MisplacedError:
+            done.misplaced.append(path)
+            continue
+        except (OSError, ValueError, pa.ArrowException):
+            done.moved.append((path, _move_aside(results_dir, path)))
+            continue
+        merged.append(path)
+    if not merged or (len(merged) == 1 and kinds[merged[0]] == "compacted"):
+        return done
+    table = store.one_row_per_key(pa.concat_tables(tables))
+    table = table.take(pc.sort_indices(table, [("seed", "ascending"), ("trial_key", "ascending")]))
+    meta = store.partition_meta(**store.partition_of(results_dir, folder))
+    outputs = []
+    try:
+        for start in range(0, table.num_rows, store.MAX_FILE_ROWS):
+            chunk = table.slice(start, store.MAX_FILE_ROWS)
+            temp = store.write_temp(chunk, folder, meta)
+            outputs.append((temp.name, store.new_name(store.COMPACTED_PREFIX)))
+        journal = _write_journal(folder, outputs, [p.name for p in merged])
+    except BaseException:
+        for temp, _ in outputs:
+            (folder / temp).unlink(missing_ok=True)
+        raise
+    for temp, final in outputs:
+        os.replace(folder / temp, folder / final)
+    for path in merged:
+        path.unlink(missing_ok=True)
+    journal.unlink()
+    done.merged, done.written, done.rows = len(merged), len(outputs), table.num_rows
+    return done
+
+
+def _write_journal(folder: Path, outputs: list, inputs: list[str]) -> Path:
+    journal = folder / f"{store.JOURNAL_PREFIX}{store.new_name('')[:-8]}.json"
+    temp = store.temp_path(folder)
+    try:
+        temp.write_text(json.dumps({"outputs": outputs, "inputs": inputs}))
+        os.replace(temp, journal)
+    except BaseException:
+        temp.unlink(missing_ok=True)
+        raise
+    return journal
+
+
+def _move_aside(results_dir, path: Path) -> Path:
+    """Move a damaged file out of the trial tree, to ``<results_dir>/damaged/``."""
+    target = Path(results_dir) / "damaged" / path.relative_to(store.trials_root(results_dir))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    os.replace(path, target)
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    results_dir = Path("results")
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if key != "results_dir" or not sep or not value:
+            print(f"error: {arg!r} is not allowed: use results_dir=<folder>", file=sys.stderr)
+            return 2
+        results_dir = Path(value)
+    root = store.trials_root(results_dir)
+    if not root.is_dir():
+        print(f"error: no trial store at {root} (no such folder)", file=sys.stderr)
+        return 1
+    start = time.perf_counter()
+    try:
+        done = compact_store(results_dir, progress=True)
+    except OSError as err:
+        print(f"error: cannot compact {root}: {err.strerror or err}", file=sys.stderr)
+        return 1
+    for line in done.lines():
+        print(line, file=sys.stderr)
+    print(
+        f"compacted {root} in {time.perf_counter() - start:.1f} s: {done.merged} files merged "
+        f"into {done.written} holding {done.rows} trials; {len(done.moved)} damaged moved "
+        f"aside, {len(done.misplaced)} misplaced and {len(done.foreign)} foreign left"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

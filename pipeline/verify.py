@@ -1,0 +1,70 @@
+"""``python -m pipeline.verify [results_dir=results]``: read every trial file of the store
+in full and say what is wrong, changing nothing (so it works on a read-only store).
+
+Checks every file's page checksums and schema, that each segment or compacted file
+names its own folder in its footer, that each old-layout file holds the one trial its
+name and folder say (its key recomputed), and that no other ``*.parquet`` entry sits in
+the tree; counts trial keys stored more than once (overlapping runs, an interrupted
+compaction) and unfinished compactions. Exit status 0 when every file is sound, 1 when
+a file is damaged, misplaced or foreign (each named on its own line).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from pipeline import store
+
+
+def verify(results_dir, progress: bool = False) -> tuple[list[str], dict]:
+    """(one line per problem, totals {trials, files, duplicates, unfinished})."""
+    problems, totals = [], {"trials": 0, "files": 0, "duplicates": 0, "unfinished": 0}
+    folders = store.partitions(results_dir)
+    for folder in tqdm(folders, "verify", unit="folder", disable=not progress, file=sys.stderr):
+        scan = store.scan_partition(results_dir, folder)
+        problems += store.problems(scan)
+        totals["trials"] += scan.table.num_rows
+        totals["files"] += scan.files
+        totals["duplicates"] += scan.duplicates
+        totals["unfinished"] += len(list(folder.glob(f"{store.JOURNAL_PREFIX}*.json")))
+    return problems, totals
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    results_dir = Path("results")
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if key != "results_dir" or not sep or not value:
+            print(f"error: {arg!r} is not allowed: use results_dir=<folder>", file=sys.stderr)
+            return 2
+        results_dir = Path(value)
+    root = store.trials_root(results_dir)
+    if not root.is_dir():
+        print(f"error: no trial store at {root} (no such folder)", file=sys.stderr)
+        return 1
+    start = time.perf_counter()
+    problems, totals = verify(results_dir, progress=True)
+    for line in problems:
+        print(line, file=sys.stderr)
+    notes = []
+    if totals["duplicates"] or totals["unfinished"]:
+        notes.append(
+            f"{totals['duplicates']} rows repeat a stored trial and {totals['unfinished']} "
+            "compactions are unfinished (each counted once; `python -m pipeline.compact` "
+            "merges them)"
+        )
+    print(
+        f"verified {totals['trials']} trials in {totals['files']} files under {root} in "
+        f"{time.perf_counter() - start:.1f} s: {len(problems)} files not counted"
+        + "".join(f"; {n}" for n in notes)
+    )
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
