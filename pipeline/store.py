@@ -297,7 +297,7 @@ def one_row_per_key(table: pa.Table) -> pa.Table:
     table = table.take(pc.sort_indices(table, sort_keys=order))
     keys = table["trial_key"].combine_chunks()
     first = pc.not_equal(keys[1:], keys[:-1])
-    return table.filter(pa.concat_arrays([pa.array([True]), first.combine_chunks()]))
+    return table.filter(pa.concat_arrays([pa.array([True]), first]))
 
 
 class MisplacedError(Exception):

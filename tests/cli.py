@@ -47,3 +47,21 @@ def ran_counts(stdout: str) -> list[int]:
     return [
         int(line.split(" ran")[0].split()[-1]) for line in stdout.splitlines() if " ran, " in line
     ]
+
+
+def tool_cli(module: str, results: Path) -> subprocess.CompletedProcess:
+    """``python -m pipeline.<module> results_dir=<results>`` (compact, verify, report)."""
+    return subprocess.run(
+        [sys.executable, "-m", f"pipeline.{module}", f"results_dir={results}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def raw_keys(results: Path) -> list[str]:
+    """Every trial key as an outside reader (pyarrow.dataset) sees the tree."""
+    import pyarrow.dataset as ds
+
+    tree = ds.dataset(store.trials_root(results), format="parquet", partitioning="hive")
+    return tree.to_table(columns=["trial_key"])["trial_key"].to_pylist()

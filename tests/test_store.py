@@ -1,18 +1,23 @@
-"""Trial keys and stored rows across the robustness extension: plain trials keep their
-keys, and files and caches written before the new columns existed still count."""
+"""The store through its API: trial keys across the robustness extension, segments and
+their writer, one row per trial key, and stores of the old one-file-per-trial layout
+read as they are and migrated by compaction with every key and value unchanged."""
 
 from __future__ import annotations
 
 import datetime
+import os
+import time
 
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline import store
+from pipeline import compact, store
 from pipeline.trial_rows import TrialSpec, params_from_columns, trial_row
 from shepherding import Params
 from shepherding.params import EXTENSION_DEFAULTS
+from tests.cli import ran_counts, raw_keys, run_cli, table, tool_cli
 
 # The key of this trial before the robustness fields existed (commit 1336cfc).
 PLAIN_KEY = "1e1ec7a3023a64f465a4d4ac"
@@ -51,81 +56,159 @@ def test_keys_tell_every_robustness_setting_apart():
     assert len(keys) == len(settings)
 
 
-def _row(spec: TrialSpec) -> dict:
-    row = trial_row(spec)
-    return {**row, **PROVENANCE, "created_at": datetime.datetime.now(datetime.UTC)}
+def _row(spec: TrialSpec, when=None) -> dict:
+    when = when or datetime.datetime.now(datetime.UTC)
+    return {**trial_row(spec), **PROVENANCE, "created_at": when}
 
 
 OLD_NAMES = [n for n in store.FILE_SCHEMA.names if n not in EXTENSION_DEFAULTS]
 
 
-def _as_old_file(path) -> None:
-    """Rewrite a stored trial file as the store wrote it before the new columns."""
-    table = pq.read_table(path).select(OLD_NAMES)
-    pq.write_table(table, path, write_page_checksum=True)
+def write_legacy(results, row: dict, old_schema: bool = False):
+    """The old layout's writer, reproduced: one Parquet file per trial, named by its key,
+    no footer metadata; ``old_schema`` leaves out the robustness columns (older still)."""
+    folder = store.partition_dir(results, row["algo"], row["pattern"], row["M"])
+    folder.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pylist([{k: row[k] for k in store.FILE_SCHEMA.names}], store.FILE_SCHEMA)
+    path = folder / f"{row['trial_key']}.parquet"
+    pq.write_table(table.select(OLD_NAMES) if old_schema else table, path, write_page_checksum=True)
+    return path
+
+
+SPECS = [
+    TrialSpec("fat", p, 3, seed, Params(max_steps=60, alpha=0.0))
+    for p in ("top_right", "surrounding")
+    for seed in range(3)
+]
+
+
+@pytest.fixture(scope="module")
+def rows():
+    return [_row(s) for s in SPECS]
 
 
 @pytest.fixture()
-def old_store(tmp_path):
-    """Two plain trials and one with faults, the plain ones in the old schema, with an
-    old-schema cache for the folder."""
-    params = Params(max_steps=60)
-    specs = [TrialSpec("fat", "top_right", 3, seed, params.replace(alpha=0.0)) for seed in (0, 1)]
-    paths = [store.write_trial(tmp_path, _row(s)) for s in specs]
-    for path in paths:
-        _as_old_file(path)
-    folder = paths[0].parent
-    rows, damaged = store.load_partition(tmp_path, folder)  # builds the cache
-    assert damaged == [] and len(rows) == 2
-    cache = store.cache_path(tmp_path, folder)
-    old_cache = pq.read_table(cache)
-    keep = [n for n in old_cache.column_names if n not in EXTENSION_DEFAULTS]
-    pq.write_table(old_cache.select(keep), cache, write_page_checksum=True)
-    return tmp_path, specs, folder
+def old_store(tmp_path, rows):
+    """The old layout: one file per trial (some in the schema before the robustness
+    columns), the old row cache beside it, a temporary its writer left."""
+    paths = [write_legacy(tmp_path, r, old_schema=i % 2 == 0) for i, r in enumerate(rows)]
+    cache = tmp_path / "cache" / paths[0].parent.relative_to(store.trials_root(tmp_path))
+    cache.mkdir(parents=True)
+    pq.write_table(pa.Table.from_pylist(rows + rows), cache / "rows.parquet")  # doubled: ignored
+    (paths[0].parent / f".tmp-1-{paths[0].name}.part").write_bytes(b"half")
+    os.utime(paths[0].parent / f".tmp-1-{paths[0].name}.part", (1, 1))
+    return tmp_path
 
 
-def test_old_schema_files_are_read_as_valid_with_default_columns(old_store):
-    results, specs, folder = old_store
-    store.cache_path(results, folder).unlink()  # every file read afresh
-    assert pq.read_schema(next(folder.glob("*.parquet"))).names == OLD_NAMES
-    rows, damaged = store.load_partition(results, folder)
-    assert damaged == [] and sorted(rows["trial_key"]) == sorted(s.key for s in specs)
+def test_old_layout_is_read_as_it_is(old_store, rows):
+    df = table(old_store)
+    assert sorted(df["trial_key"]) == sorted(r["trial_key"] for r in rows)
     for name, value in EXTENSION_DEFAULTS.items():
-        assert (rows[name] == value).all(), name
-    assert params_from_columns(rows.iloc[0]) == specs[int(rows.iloc[0]["seed"])].params
+        assert (df[name] == value).all(), name
+    for _, stored in df.iterrows():
+        spec = SPECS[[s.key for s in SPECS].index(stored["trial_key"])]
+        assert params_from_columns(stored) == spec.params
 
 
-def test_old_schema_cache_is_used_not_rebuilt(old_store, monkeypatch):
-    results, specs, folder = old_store
-
-    def no_reading(*args, **kwargs):
-        raise AssertionError("a trial file was read again")
-
-    monkeypatch.setattr(store.pq, "ParquetFile", no_reading)
-    rows, damaged = store.load_partition(results, folder)
-    assert damaged == [] and len(rows) == 2
-    assert (rows["fault_mode"] == "freeze").all() and (rows["noise_sigma"] == 0.0).all()
-    table, damaged = store.read_trials(results)
-    assert damaged == [] and len(table) == 2 and set(EXTENSION_DEFAULTS) <= set(table.columns)
-
-
-def test_old_and_new_rows_mix_and_nothing_is_recomputed(old_store):
-    results, specs, folder = old_store
-    faulty = TrialSpec("fat", "top_right", 3, 0, specs[0].params.replace(fault_count=2))
-    path = store.write_trial(results, _row(faulty))
-    table, damaged = store.read_trials(results)
-    assert damaged == [] and len(table) == 3
-    assert sorted(table["fault_count"]) == [0, 0, 2]
-    stored = set(table["trial_key"])
-    assert {s.key for s in specs} | {faulty.key} == stored
-    assert path.stem == faulty.key
+def test_compact_migrates_the_old_layout_with_keys_and_values_unchanged(old_store):
+    before = table(old_store)
+    proc = tool_cli("compact", old_store)
+    assert proc.returncode == 0, proc.stderr
+    assert "6 files merged into 2 holding 6 trials" in proc.stdout
+    after = table(old_store)
+    pd.testing.assert_frame_equal(after, before)
+    for folder in store.partitions(old_store):
+        names = sorted(p.name for p in folder.iterdir())
+        assert [n for n in names if not n.startswith(".")][0].startswith("part-")
+        assert len(names) == 2 and ".lock" in names  # the abandoned temporary is gone
+    assert sorted(raw_keys(old_store)) == sorted(before["trial_key"])
+    assert tool_cli("verify", old_store).returncode == 0
 
 
-def test_a_file_with_a_foreign_column_is_still_damaged(tmp_path):
-    path = store.write_trial(
-        tmp_path, _row(TrialSpec("fat", "top_right", 1, 0, Params(max_steps=5)))
-    )
-    table = pq.read_table(path)
-    pq.write_table(table.append_column("extra", pa.array([1])), path)
-    rows, damaged = store.load_partition(tmp_path, path.parent)
-    assert damaged == [path] and rows.empty
+def test_a_sweep_over_an_old_store_runs_nothing_again(tmp_path):
+    args = ["algo=fat", "M=1", "n_seeds=2", "world.max_steps=150"]
+    run_cli(tmp_path / "new", *args)
+    for _, row in table(tmp_path / "new").iterrows():
+        write_legacy(tmp_path / "old", {**row.to_dict(), "git_commit": row["git_commit"]})
+    before = table(tmp_path / "old")
+    assert ran_counts(run_cli(tmp_path / "old", *args).stdout) == [0]
+    pd.testing.assert_frame_equal(table(tmp_path / "old"), before)
+
+
+def test_writer_flushes_by_count_by_time_and_on_close(tmp_path, rows):
+    with store.SegmentWriter(tmp_path, max_rows=2, max_seconds=0.2) as writer:
+        writer.append(rows[:3])  # two partitions' rows: one segment each
+        assert writer.stored == 3 and len(raw_keys(tmp_path)) == 3
+        writer.append(rows[3:4])
+        deadline = time.monotonic() + 10
+        while writer.stored < 4:  # nothing else happens: the timer writes it
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        writer.append(rows[4:] + rows[:2])  # keys already written are not written again
+    assert writer.stored == 6 and sorted(raw_keys(tmp_path)) == sorted(s.key for s in SPECS)
+
+
+def test_a_failed_write_raises_and_leaves_no_file(tmp_path, rows):
+    folder = store.partition_dir(tmp_path, "fat", "top_right", 3)
+    folder.parent.mkdir(parents=True)
+    folder.write_text("a file where the folder goes")
+    with pytest.raises(OSError):
+        with store.SegmentWriter(tmp_path, max_rows=1) as writer:
+            writer.append(rows[:1])
+    assert writer.stored == 0
+    assert [p.name for p in folder.parent.iterdir()] == ["M=3"]
+
+
+def test_one_row_per_key_keeps_the_latest(tmp_path, rows):
+    early = datetime.datetime(2026, 1, 1, tzinfo=datetime.UTC)
+    store.write_rows(tmp_path, rows)
+    store.write_rows(tmp_path, [{**r, "created_at": early, "wall_time_s": -1.0} for r in rows])
+    assert len(raw_keys(tmp_path)) == 12
+    df = table(tmp_path)
+    assert len(df) == 6 and (df["wall_time_s"] >= 0).all()
+    assert store.count_trials(tmp_path) == 6
+    folder = store.partition_dir(tmp_path, "fat", "top_right", 3)
+    assert store.scan_partition(tmp_path, folder).duplicates == 3
+    compact.compact_partition(tmp_path, folder)
+    assert len(list(folder.glob("*.parquet"))) == 1 and len(raw_keys(tmp_path)) == 9
+    pd.testing.assert_frame_equal(table(tmp_path), df)
+
+
+def test_stored_keys_and_rows_of_a_job(tmp_path, rows):
+    store.write_rows(tmp_path, rows)
+    folder = store.partition_dir(tmp_path, "fat", "top_right", 3)
+    wanted = [SPECS[0].key, SPECS[1].key, SPECS[4].key, "0" * 24]  # SPECS[4]: another folder
+    found, scan = store.stored_keys(tmp_path, folder, wanted)
+    assert found == {SPECS[0].key, SPECS[1].key} and scan.damaged == []
+    got = store.stored_rows(tmp_path, folder, wanted).to_pylist()
+    assert sorted(r["trial_key"] for r in got) == sorted(found)
+    assert {r["steps"] for r in got} == {r["steps"] for r in rows[:2]}
+
+
+def test_compaction_sorts_by_seed_and_grows_files_geometrically(tmp_path, rows):
+    folder = store.partition_dir(tmp_path, "fat", "top_right", 3)
+    for row in rows[2::-1]:  # seeds 2, 1, 0, one segment each
+        store.write_rows(tmp_path, [row])
+    compact.compact_partition(tmp_path, folder)
+    (only,) = folder.glob("*.parquet")
+    assert pq.read_table(only)["seed"].to_pylist() == [0, 1, 2]
+    assert pq.ParquetFile(only).metadata.row_group(0).column(0).compression == "ZSTD"
+    big = [{**rows[0], "seed": s, "trial_key": f"{s:024x}"} for s in range(100)]
+    store.write_rows(tmp_path, big, prefix=store.COMPACTED_PREFIX)  # a large compacted file
+    compact.compact_partition(tmp_path, folder)  # nothing new: nothing rewritten
+    assert len(list(folder.glob("*.parquet"))) == 2
+    store.write_rows(tmp_path, [{**rows[0], "seed": 7, "trial_key": "f" * 24}])
+    compact.compact_partition(tmp_path, folder)  # 1 new row joins the 3-row file, not the 100
+    assert sorted(pq.ParquetFile(p).metadata.num_rows for p in folder.glob("*.parquet")) == [4, 100]
+
+
+def test_abandoned_temporaries_are_only_those_of_dead_writers(tmp_path):
+    live = tmp_path / f".tmp-{os.getpid()}-0123abcd-{store.HOST}.part"
+    dead = tmp_path / f".tmp-999999999-0123abcd-{store.HOST}.part"
+    other_host = tmp_path / ".tmp-999999999-0123abcd-elsewhere.part"
+    for path in (live, dead, other_host):
+        path.write_bytes(b"x")
+    assert not compact.abandoned(live) and compact.abandoned(dead)
+    assert not compact.abandoned(other_host)
+    assert compact.abandoned(other_host, now=time.time() + store.TEMP_MAX_AGE_S + 1)
+    assert not compact.abandoned(tmp_path / "gone.part")
