@@ -78,11 +78,15 @@ def partition_lock(folder: Path):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def compact_partition(results_dir, folder: Path) -> Compaction:
-    """Compact one trial folder (see the module docstring)."""
+def compact_partition(results_dir, folder: Path, damaged: list[Path] = ()) -> Compaction:
+    """Compact one trial folder (see the module docstring); first move the files a
+    reader found ``damaged`` aside, so their trials are recomputed."""
     with partition_lock(folder):
         repair(folder)
-        return _merge(results_dir, folder)
+        moved = [(p, move_aside(results_dir, p)) for p in damaged if p.exists()]
+        done = _merge(results_dir, folder)
+        done.moved = moved + done.moved
+        return done
 
 
 def compact_store(results_dir, progress: bool = False) -> Compaction:
@@ -171,7 +175,7 @@ def _merge(results_dir, folder: Path) -> Compaction:
             done.misplaced.append(path)
             continue
         except (OSError, ValueError, pa.ArrowException):
-            done.moved.append((path, _move_aside(results_dir, path)))
+            done.moved.append((path, move_aside(results_dir, path)))
             continue
         merged.append(path)
     if not merged or (len(merged) == 1 and kinds[merged[0]] == "compacted"):
@@ -183,7 +187,7 @@ def _merge(results_dir, folder: Path) -> Compaction:
     try:
         for start in range(0, table.num_rows, store.MAX_FILE_ROWS):
             chunk = table.slice(start, store.MAX_FILE_ROWS)
-            temp = store.write_temp(chunk, folder, meta)
+            temp = store.write_temp(chunk, folder, meta, compression="zstd")
             outputs.append((temp.name, store.new_name(store.COMPACTED_PREFIX)))
         journal = _write_journal(folder, outputs, [p.name for p in merged])
     except BaseException:
@@ -211,7 +215,7 @@ def _write_journal(folder: Path, outputs: list, inputs: list[str]) -> Path:
     return journal
 
 
-def _move_aside(results_dir, path: Path) -> Path:
+def move_aside(results_dir, path: Path) -> Path:
     """Move a damaged file out of the trial tree, to ``<results_dir>/damaged/``."""
     target = Path(results_dir) / "damaged" / path.relative_to(store.trials_root(results_dir))
     target.parent.mkdir(parents=True, exist_ok=True)

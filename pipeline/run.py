@@ -38,11 +38,11 @@ def run_job(cfg) -> dict:
         p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
         for p in dict.fromkeys(s.pattern for s in specs)
     }
-    stored, damaged = set(), []
+    stored, damaged = set(), {}
     for folder in folders.values():
         keys, scan = store.stored_keys(results_dir, folder, [s.key for s in specs])
         stored |= keys
-        damaged += scan.damaged
+        damaged[folder] = scan.damaged
         _name_once(scan)
     todo = [s for s in specs if cfg.force or s.key not in stored]
     label = " ".join([f"{cfg.algo.name} M={cfg.M}", *robustness_label(specs[0].params)])
@@ -54,13 +54,14 @@ def run_job(cfg) -> dict:
             bar.update(len(rows))
     if writer.stored:
         for folder in folders.values():
-            for line in compact.compact_partition(results_dir, folder).lines():
+            done = compact.compact_partition(results_dir, folder, damaged[folder])
+            for line in done.lines():
                 print(line, file=sys.stderr)
     counts = {
         "total": len(specs),
         "ran": len(todo),
         "stored": len(specs) - len(todo),
-        "damaged": len(damaged),
+        "damaged": sum(map(len, damaged.values())),
     }
     print(
         f"{label}: {counts['total']} trials, {counts['ran']} ran, "

@@ -120,9 +120,7 @@ def write_rows(results_dir, rows: list[dict], prefix: str = SEGMENT_PREFIX) -> l
     written = []
     for (algo, pattern, M), group in groups.items():
         folder = partition_dir(results_dir, algo, pattern, M)
-        table = pa.Table.from_pylist(
-            [{k: r[k] for k in FILE_SCHEMA.names} for r in group], schema=FILE_SCHEMA
-        )
+        table = pa.table({k: [r[k] for r in group] for k in FILE_SCHEMA.names}, FILE_SCHEMA)
         meta = partition_meta(algo, pattern, M)
         written.append(_write_file(table, folder, new_name(prefix), meta))
     return written
@@ -147,15 +145,16 @@ def temp_path(folder: Path) -> Path:
     return folder / f"{TEMP_PREFIX}{os.getpid()}-{secrets.token_hex(4)}-{HOST}{TEMP_SUFFIX}"
 
 
-def write_temp(table: pa.Table, folder: Path, metadata: dict) -> Path:
-    """``table`` as a finished Parquet file under a temporary name in ``folder``."""
+def write_temp(table: pa.Table, folder: Path, metadata: dict, compression="snappy") -> Path:
+    """``table`` as a finished Parquet file under a temporary name in ``folder``
+    (segments: snappy, quick to write; compacted files: zstd, small)."""
     folder.mkdir(parents=True, exist_ok=True)
     temp = temp_path(folder)
     try:
         pq.write_table(
             table.replace_schema_metadata(metadata),
             temp,
-            compression="zstd",
+            compression=compression,
             row_group_size=ROW_GROUP_ROWS,
             write_page_checksum=True,
         )
@@ -335,12 +334,13 @@ def read_file(results_dir, path: Path, kind: str, columns: list[str]) -> pa.Tabl
     parquet = pq.ParquetFile(path, page_checksum_verification=True)
     if kind == "legacy":
         return _read_legacy(results_dir, path, parquet).select(columns)
-    found = (parquet.schema_arrow.metadata or {}).get(PARTITION_META)
+    schema = parquet.schema_arrow
+    found = (schema.metadata or {}).get(PARTITION_META)
     if {PARTITION_META: found} != partition_meta(**partition_of(results_dir, path.parent)):
         raise MisplacedError
-    if upgrade(parquet.schema_arrow.empty_table()).schema.remove_metadata() != FILE_SCHEMA:
+    if upgrade(schema.empty_table()).schema.remove_metadata() != FILE_SCHEMA:
         raise ValueError("not this store's schema")
-    missing = [c for c in columns if c not in parquet.schema_arrow.names]
+    missing = [c for c in columns if c not in schema.names]
     table = parquet.read([c for c in columns if c not in missing], use_threads=False)
     return upgrade(table, pa.schema([FILE_SCHEMA.field(c) for c in columns])).select(columns)
 
