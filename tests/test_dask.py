@@ -114,7 +114,7 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "tcp://127.0.0.1:9" in lines[0], proc.stderr
     assert time.monotonic() - start < 30
-    assert not list(store.trials_root(tmp_path).rglob("*.parquet"))
+    assert store.count_trials(tmp_path) == 0
 
 
 HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
@@ -130,12 +130,12 @@ def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
         text=True,
     )
     deadline = time.monotonic() + 120
-    while len(list(store.trials_root(tmp_path).rglob("*.parquet"))) < 2:
+    while store.count_trials(tmp_path) < 2:
         assert sweep.poll() is None and time.monotonic() < deadline
         time.sleep(0.01)
     os.killpg(procs[1].pid, signal.SIGKILL)
     sweep.communicate(timeout=300)
-    finished = len(list(store.trials_root(tmp_path).rglob("*.parquet")))
+    finished = store.count_trials(tmp_path)
     resumed = run_cli(tmp_path, *args)
     assert ran_counts(resumed.stdout) == [36 - finished]
     assert len(table(tmp_path)) == 36

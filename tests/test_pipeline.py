@@ -25,13 +25,14 @@ def sweep(tmp_path_factory) -> Path:
     return results
 
 
-def test_multirun_writes_one_file_per_trial_with_schema(sweep):
+def test_multirun_writes_one_compacted_file_per_folder_with_schema(sweep):
     files = sorted(store.trials_root(sweep).rglob("*.parquet"))
-    assert len(files) == 2 * 2 * 3 * 2  # algos x M x placements x seeds
+    assert len(files) == 2 * 2 * 3  # algos x M x placements, each job's folders compacted
     folders = {f.parent.relative_to(store.trials_root(sweep)).as_posix() for f in files}
     assert "algo=fat/pattern=surrounding/M=2" in folders
     assert pq.read_schema(files[0]).names == store.FILE_SCHEMA.names
     df = table(sweep)
+    assert len(df) == 2 * 2 * 3 * 2  # x seeds
     for column in RESULT_COLUMNS + [
         "d4",
         "alpha",
@@ -47,7 +48,6 @@ def test_multirun_writes_one_file_per_trial_with_schema(sweep):
     assert sorted(set(df["seed"])) == [0, 1]
     assert (df.loc[df.algo == "fat", "alpha"] == 0).all()
     assert df["trial_key"].is_unique
-    assert {f.stem for f in files} == set(df["trial_key"])
 
 
 def test_rerun_runs_nothing(sweep):
@@ -79,8 +79,8 @@ def test_damaged_file_is_reported_and_recomputed(sweep):
     victim.write_bytes(intact[: len(intact) // 2])
     proc = run_cli(sweep, "-m", "algo=proposed,fat", "M=1,2", *SMALL)
     assert str(victim) in proc.stderr
-    assert sum(ran_counts(proc.stdout)) == 1
-    assert store.load_partition(sweep, victim.parent)[1] == []
+    assert sum(ran_counts(proc.stdout)) == 2  # the trials the damaged file held
+    assert store.scan_partition(sweep, victim.parent).damaged == []
 
 
 HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
@@ -95,13 +95,13 @@ def test_kill_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     deadline = time.monotonic() + 120
-    while len(list(store.trials_root(killed).rglob("*.parquet"))) < 3:
+    while store.count_trials(killed) < 3:
         assert proc.poll() is None, "sweep finished before it could be interrupted"
         assert time.monotonic() < deadline
-        time.sleep(0.01)
+        time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    partial = len(list(store.trials_root(killed).rglob("*.parquet")))
+    partial = store.count_trials(killed)
     assert 3 <= partial < 36
     resumed = run_cli(killed, *HEAVY)
     assert ran_counts(resumed.stdout) == [36 - partial]

@@ -238,9 +238,11 @@ def test_bad_argument_is_one_line_exit_2(arg, named, allowed):
 def test_damaged_file_is_skipped_and_counted(small_store, tmp_path, capsys):
     results = tmp_path / "results"
     shutil.copytree(small_store, results)
-    victim = store.partition_dir(results, "fat", "top_right", 3) / (
-        synthetic_row(*TRIALS[13])["trial_key"] + ".parquet"
-    )
+    key = synthetic_row(*TRIALS[13])["trial_key"]
+    folder = store.partition_dir(results, "fat", "top_right", 3)
+    (victim,) = [
+        p for p in folder.glob("*.parquet") if key in pd.read_parquet(p)["trial_key"].tolist()
+    ]
     victim.write_bytes(victim.read_bytes()[:200])
     err = build(results, tmp_path / "out", capsys=capsys)
     assert f"warning: skipping damaged trial file {victim}" in err
