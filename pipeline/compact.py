@@ -149,36 +149,30 @@ def abandoned(temp: Path, now: float | None = None) -> bool:
 def _merge(results_dir, folder: Path) -> Compaction:
     done = Compaction()
     files = store.trial_files(folder, done.foreign)
-    small = [p for p, kind in files if kind != "compacted"]
+    small = [(p, kind) for p, kind in files if kind != "compacted"]
     if not small:
         return done
-    sizes = {}
-    for path, kind in files:
-        if kind == "compacted":
-            try:
-                sizes[path] = pq.ParquetFile(path).metadata.num_rows
-            except (OSError, ValueError, pa.ArrowException):
-                small.append(path)  # read in full below, where its damage is handled
-    joining = len(small)
-    inputs = list(small)
-    for path, rows in sorted(sizes.items(), key=lambda item: item[1]):
-        if rows >= store.MAX_FILE_ROWS or rows > store.TIER_RATIO * joining:
-            break
-        inputs.append(path)
-        joining += rows
-    kinds = dict(files)
     tables, merged = [], []
-    for path in inputs:
+
+    def read(path: Path, kind: str) -> None:
         try:
-            tables.append(store.read_file(results_dir, path, kinds[path], store.FILE_SCHEMA.names))
+            tables.append(store.read_file(results_dir, path, kind, store.FILE_SCHEMA.names))
         except store.MisplacedError:
             done.misplaced.append(path)
-            continue
         except (OSError, ValueError, pa.ArrowException):
             done.moved.append((path, move_aside(results_dir, path)))
-            continue
-        merged.append(path)
-    if not merged or (len(merged) == 1 and kinds[merged[0]] == "compacted"):
+        else:
+            merged.append(path)
+
+    for path, kind in small:
+        read(path, kind)
+    joining = sum(t.num_rows for t in tables)
+    for rows, path in sorted(_sizes(files)):
+        if rows >= store.MAX_FILE_ROWS or rows > store.TIER_RATIO * joining:
+            break
+        read(path, "compacted")
+        joining += rows
+    if not {p for p, _ in small} & set(merged):
         return done
     table = store.one_row_per_key(pa.concat_tables(tables))
     table = table.take(pc.sort_indices(table, [("seed", "ascending"), ("trial_key", "ascending")]))
@@ -201,6 +195,19 @@ def _merge(results_dir, folder: Path) -> Compaction:
     journal.unlink()
     done.merged, done.written, done.rows = len(merged), len(outputs), table.num_rows
     return done
+
+
+def _sizes(files: list[tuple[Path, str]]) -> list[tuple[int, Path]]:
+    """(rows, path) of the compacted files, from their footers (a damaged footer: 0 rows,
+    so the file is read, found damaged and moved aside)."""
+    sizes = []
+    for path, kind in files:
+        if kind == "compacted":
+            try:
+                sizes.append((pq.ParquetFile(path).metadata.num_rows, path))
+            except (OSError, ValueError, pa.ArrowException):
+                sizes.append((0, path))
+    return sizes
 
 
 def _write_journal(folder: Path, outputs: list, inputs: list[str]) -> Path:

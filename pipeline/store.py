@@ -176,12 +176,12 @@ def _write_file(table: pa.Table, folder: Path, name: str, metadata: dict) -> Pat
 
 class SegmentWriter:
     """Rows arriving from workers, buffered and written as segments: whenever
-    ``max_rows`` are waiting, at least every ``max_seconds`` (a background thread keeps
-    time while the caller waits for workers), and on :meth:`close`. A kill -9 loses at
-    most the rows of the last ``max_seconds``. ``stored`` counts rows durably written.
-    An OSError of a write propagates from :meth:`append` or :meth:`close`; the rows it
-    could not write stay buffered (the next flush retries them). A trial key appended
-    twice is written once."""
+    ``max_rows`` are waiting, at least every ``max_seconds`` (one clock thread per
+    process keeps time while the caller waits for workers), and on :meth:`close`. A
+    kill -9 loses at most the rows of the last ``max_seconds``. ``stored`` counts rows
+    durably written. An OSError of a write propagates from :meth:`append` or
+    :meth:`close`; the rows it could not write stay buffered (the next flush retries
+    them). A trial key appended twice is written once."""
 
     def __init__(self, results_dir, max_rows: int = 2048, max_seconds: float = 2.0):
         self.results_dir, self.max_rows, self.max_seconds = results_dir, max_rows, max_seconds
@@ -191,9 +191,7 @@ class SegmentWriter:
         self._since = 0.0
         self._error: BaseException | None = None
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._timer = threading.Thread(target=self._keep_time, daemon=True)
-        self._timer.start()
+        _CLOCK.watch(self)
 
     def append(self, rows: Iterable[dict]) -> None:
         self._raise_pending()
@@ -207,10 +205,8 @@ class SegmentWriter:
                 self._flush()
 
     def close(self) -> None:
-        """Write what is buffered and stop the timer (idempotent)."""
-        self._stop.set()
-        if self._timer.is_alive():
-            self._timer.join()
+        """Write what is buffered and stop watching the time (idempotent)."""
+        _CLOCK.forget(self)
         self._raise_pending()
         with self._lock:
             self._flush()
@@ -222,7 +218,7 @@ class SegmentWriter:
         if error is None or not isinstance(error, OSError):
             self.close()  # also on Ctrl-C: keep what has arrived
         else:
-            self._stop.set()
+            _CLOCK.forget(self)
 
     def _flush(self) -> None:
         if self._buffer:
@@ -230,20 +226,50 @@ class SegmentWriter:
             self.stored += len(self._buffer)
             self._buffer = []
 
-    def _keep_time(self) -> None:
-        while not self._stop.wait(self.max_seconds / 4):
-            with self._lock:
-                if self._buffer and time.monotonic() - self._since >= self.max_seconds:
+    def flush_if_due(self) -> None:
+        """Called by the clock thread: write the buffer once it is ``max_seconds`` old;
+        an error is kept for the caller's thread."""
+        with self._lock:
+            if self._error is None and self._buffer:
+                if time.monotonic() - self._since >= self.max_seconds:
                     try:
                         self._flush()
-                    except BaseException as err:  # handed to the caller's thread
+                    except BaseException as err:
                         self._error = err
-                        return
 
     def _raise_pending(self) -> None:
         if self._error is not None:
             error, self._error = self._error, None
             raise error
+
+
+class _Clock:
+    """One daemon thread per process that lets every open writer flush when due."""
+
+    def __init__(self, tick: float = 0.1):
+        self.tick, self.writers, self.lock, self.thread = tick, set(), threading.Lock(), None
+
+    def watch(self, writer: SegmentWriter) -> None:
+        with self.lock:
+            self.writers.add(writer)
+            if self.thread is None or not self.thread.is_alive():
+                self.thread = threading.Thread(target=self._run, daemon=True)
+                self.thread.start()
+
+    def forget(self, writer: SegmentWriter) -> None:
+        with self.lock:
+            self.writers.discard(writer)
+
+    def _run(self) -> None:
+        while True:
+            time.sleep(self.tick)
+            with self.lock:
+                writers = list(self.writers)
+            for writer in writers:
+                writer.flush_if_due()
+
+
+_CLOCK = _Clock()
 
 
 # ---------------------------------------------------------------- reading
