@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import datetime
 import functools
+import os
 import subprocess
 import sys
 import time
@@ -38,11 +39,13 @@ def run_job(cfg) -> dict:
         p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
         for p in dict.fromkeys(s.pattern for s in specs)
     }
-    stored, damaged = set(), {}
+    stored, damaged, loose = set(), {}, set()
     for folder in folders.values():
         keys, scan = store.stored_keys(results_dir, folder, [s.key for s in specs])
         stored |= keys
         damaged[folder] = scan.damaged
+        if scan.loose and os.access(folder, os.W_OK):  # e.g. an old store's one-trial files
+            loose.add(folder)
         _name_once(scan)
     todo = [s for s in specs if cfg.force or s.key not in stored]
     label = " ".join([f"{cfg.algo.name} M={cfg.M}", *robustness_label(specs[0].params)])
@@ -52,8 +55,8 @@ def run_job(cfg) -> dict:
         for rows in results:
             writer.append({**row, **_provenance()} for row in rows)
             bar.update(len(rows))
-    if writer.stored:
-        for folder in folders.values():
+    for folder in folders.values():
+        if writer.stored or folder in loose:
             done = compact.compact_partition(results_dir, folder, damaged[folder])
             for line in done.lines():
                 print(line, file=sys.stderr)

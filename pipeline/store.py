@@ -279,13 +279,15 @@ class Scan(NamedTuple):
     """What one trial folder holds: ``table`` of its valid rows (one per trial key), and
     the files not counted: ``damaged`` (unreadable or not this store's schema),
     ``misplaced`` (a trial file of another folder), ``foreign`` (not a trial file of
-    this store at all); ``files`` read and ``duplicates``, rows of a key already read."""
+    this store at all); ``files`` read, of which ``loose`` are not compacted yet, and
+    ``duplicates``, rows of a key already read."""
 
     table: pa.Table
     damaged: list[Path]
     misplaced: list[Path]
     foreign: list[Path]
     files: int
+    loose: int
     duplicates: int
 
 
@@ -294,8 +296,9 @@ def scan_partition(results_dir, folder: Path, columns: list[str] | None = None) 
     checksums verified), one row per trial key; nothing is written."""
     columns = FILE_SCHEMA.names if columns is None else columns
     schema = pa.schema([FILE_SCHEMA.field(c) for c in columns])
-    tables, damaged, misplaced, foreign = [], [], [], []
+    tables, damaged, misplaced, foreign, loose = [], [], [], [], 0
     for path, kind in trial_files(folder, foreign):
+        loose += kind != "compacted"
         try:
             table = read_file(results_dir, path, kind, columns)
         except MisplacedError:
@@ -307,7 +310,7 @@ def scan_partition(results_dir, folder: Path, columns: list[str] | None = None) 
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     unique = one_row_per_key(table)
     duplicates = table.num_rows - unique.num_rows
-    return Scan(unique, damaged, misplaced, foreign, len(tables), duplicates)
+    return Scan(unique, damaged, misplaced, foreign, len(tables), loose, duplicates)
 
 
 def one_row_per_key(table: pa.Table) -> pa.Table:
