@@ -152,26 +152,17 @@ def _merge(results_dir, folder: Path) -> Compaction:
     small = [(p, kind) for p, kind in files if kind != "compacted"]
     if not small:
         return done
-    tables, merged = [], []
-
-    def read(path: Path, kind: str) -> None:
-        try:
-            tables.append(store.read_file(results_dir, path, kind, store.FILE_SCHEMA.names))
-        except store.MisplacedError:
-            done.misplaced.append(path)
-        except (OSError, ValueError, pa.ArrowException):
-            done.moved.append((path, move_aside(results_dir, path)))
-        else:
-            merged.append(path)
-
-    for path, kind in small:
-        read(path, kind)
+    names = store.FILE_SCHEMA.names
+    tables, merged, damaged, done.misplaced = store.read_files(results_dir, small, names)
     joining = sum(t.num_rows for t in tables)
     for rows, path in sorted(_sizes(files)):
         if rows >= store.MAX_FILE_ROWS or rows > store.TIER_RATIO * joining:
             break
-        read(path, "compacted")
+        more, read, bad, elsewhere = store.read_files(results_dir, [(path, "compacted")], names)
+        tables, merged, damaged = tables + more, merged + read, damaged + bad
+        done.misplaced += elsewhere
         joining += rows
+    done.moved += [(p, move_aside(results_dir, p)) for p in damaged]
     if not {p for p, _ in small} & set(merged):
         return done
     table = store.one_row_per_key(pa.concat_tables(tables))

@@ -296,9 +296,31 @@ def scan_partition(results_dir, folder: Path, columns: list[str] | None = None) 
     checksums verified), one row per trial key; nothing is written."""
     columns = FILE_SCHEMA.names if columns is None else columns
     schema = pa.schema([FILE_SCHEMA.field(c) for c in columns])
-    tables, damaged, misplaced, foreign, loose = [], [], [], [], 0
-    for path, kind in trial_files(folder, foreign):
-        loose += kind != "compacted"
+    foreign = []
+    files = trial_files(folder, foreign)
+    tables, read, damaged, misplaced = read_files(results_dir, files, columns)
+    table = pa.concat_tables(tables) if tables else schema.empty_table()
+    unique = one_row_per_key(table)
+    duplicates = table.num_rows - unique.num_rows
+    loose = sum(kind != "compacted" for _, kind in files)
+    return Scan(unique, damaged, misplaced, foreign, len(read), loose, duplicates)
+
+
+def read_files(results_dir, files: list[tuple[Path, str]], columns: list[str]) -> tuple:
+    """(tables, paths read, damaged paths, misplaced paths) of ``files`` (path, kind) of
+    one folder. One-trial files of the old layout are read in one scan (a file a second,
+    not a hundred), one by one only when one of them is not valid."""
+    tables, read, damaged, misplaced = [], [], [], []
+    legacy = [p for p, kind in files if kind == "legacy"]
+    if len(legacy) > 1:
+        try:
+            tables.append(_read_legacy_batch(results_dir, legacy).select(columns))
+        except (OSError, ValueError, pa.ArrowException):
+            pass
+        else:
+            read += legacy
+            files = [(p, kind) for p, kind in files if kind != "legacy"]
+    for path, kind in files:
         try:
             table = read_file(results_dir, path, kind, columns)
         except MisplacedError:
@@ -307,10 +329,8 @@ def scan_partition(results_dir, folder: Path, columns: list[str] | None = None) 
             damaged.append(path)
         else:
             tables.append(table)
-    table = pa.concat_tables(tables) if tables else schema.empty_table()
-    unique = one_row_per_key(table)
-    duplicates = table.num_rows - unique.num_rows
-    return Scan(unique, damaged, misplaced, foreign, len(tables), loose, duplicates)
+            read.append(path)
+    return tables, read, damaged, misplaced
 
 
 def one_row_per_key(table: pa.Table) -> pa.Table:
@@ -388,6 +408,35 @@ def _read_legacy(results_dir, path: Path, parquet: pq.ParquetFile) -> pa.Table:
         spec = TrialSpec(where["algo"], where["pattern"], where["M"], row["seed"], _params(row))
         if spec.key != path.stem:
             raise MisplacedError
+    return table
+
+
+_CHECKED = ds.ParquetFileFormat(
+    default_fragment_scan_options=ds.ParquetFragmentScanOptions(page_checksum_verification=True)
+)
+
+
+def _read_legacy_batch(results_dir, paths: list[Path]) -> pa.Table:
+    """One-trial files of one folder in one scan; a ValueError unless every file is what
+    :func:`_read_legacy` accepts (columns it lacks are read as null: the robustness ones
+    become their defaults, any other makes the batch fail)."""
+    data = ds.dataset([str(p) for p in paths], schema=FILE_SCHEMA, format=_CHECKED)
+    table = data.to_table(columns=[*FILE_SCHEMA.names, "__filename"])
+    stems = [Path(name).stem for name in table["__filename"].to_pylist()]
+    if len(set(stems)) != len(paths) or stems != table["trial_key"].to_pylist():
+        raise ValueError("not one row per trial file")
+    table = table.drop_columns(["__filename"])
+    for i, name in enumerate(FILE_SCHEMA.names):
+        if name in EXTENSION_DEFAULTS:
+            table = table.set_column(i, name, pc.fill_null(table[name], EXTENSION_DEFAULTS[name]))
+        elif name != "git_commit" and table[name].null_count:
+            raise ValueError(f"{name} missing")
+    where = partition_of(results_dir, paths[0].parent)
+    for row in table.to_pylist():
+        if row["model_version"] == MODEL_VERSION:
+            spec = TrialSpec(where["algo"], where["pattern"], where["M"], row["seed"], _params(row))
+            if spec.key != row["trial_key"]:
+                raise ValueError("misplaced")
     return table
 
 
