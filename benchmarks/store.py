@@ -3,12 +3,15 @@ the store API the way the driver writes them, then every figure of issue 15's ta
 
     python benchmarks/store.py [--trials 10000 100000 1000000] [--keep DIR]
 
-Rows: jobs of 300 trials (3 placements x 100 seeds) at their own parameter value (d4),
-spread over 5 algorithms x 4 M (60 folders); each job's rows arrive in batches of 16
-through :class:`pipeline.store.SegmentWriter`, then its folders are compacted, as
-``run_job`` does. Keys are random 24-hex strings (a real key's entropy; computing 10^6
-real keys would time hashing, not the store). Times are wall seconds on this machine;
-memory is the peak RSS of the child process. DuckDB and Polars are optional
+Rows: jobs of 300 trials (3 placements x 100 seeds) over 5 algorithms x 4 M (60
+folders) x 10 values of d4, later jobs taking the next 100 seeds; each job's rows arrive
+in batches of 16 through its own :class:`pipeline.store.SegmentWriter`, as in
+``run_job``. The first 40 jobs also compact their folders at their end, as ``run_job``
+does (that cost is printed apart); the rest of the store is compacted at the end by
+:func:`pipeline.compact.compact_store`, as ``python -m pipeline.compact`` does. Keys are
+random 24-hex strings (a real key's entropy; computing 10^6 real keys would time
+hashing, not the store). Times are wall seconds on this machine; memory is the peak RSS
+of the child process. DuckDB and Polars are optional
 (``pip install duckdb polars``); without them their lines say so.
 """
 
@@ -49,9 +52,11 @@ TARGETS = {
 
 
 def job_rows(job: int, rng: np.random.Generator) -> list[dict]:
-    """One job's 300 rows: algo and M by job number, d4 its own value."""
+    """One job's 300 rows: algo, M, d4 and the seeds' offset by job number."""
+    cells = len(ALGOS) * len(MS)
     algo, M = ALGOS[job % len(ALGOS)], MS[(job // len(ALGOS)) % len(MS)]
-    params = param_columns(Params(d4=1.0 + job * 1e-3, alpha=1.0 if algo == "proposed" else 0.0))
+    d4, offset = 1.0 + (job // cells) % 10, SEEDS * (job // (cells * 10))
+    params = param_columns(Params(d4=d4, alpha=1.0 if algo == "proposed" else 0.0))
     now = datetime.datetime.now(datetime.UTC)
     rows = []
     for pattern in PATTERNS:
@@ -63,7 +68,7 @@ def job_rows(job: int, rng: np.random.Generator) -> list[dict]:
                     "algo": algo,
                     "pattern": pattern,
                     "M": M,
-                    "seed": seed,
+                    "seed": offset + seed,
                     "success": bool(success[seed]),
                     "steps": int(steps[seed]) if success[seed] else 3000,
                     "path_length": float(rng.random() * 500),
@@ -80,8 +85,12 @@ def job_rows(job: int, rng: np.random.Generator) -> list[dict]:
     return rows
 
 
-def write_store(results: Path, trials: int) -> tuple[float, float, dict]:
-    """(seconds in the writer, seconds compacting, {folder: its keys})."""
+COMPACTING_JOBS = 40
+
+
+def write_store(results: Path, trials: int) -> tuple[float, float, float, dict]:
+    """(seconds in the writers, seconds of the first jobs' own compactions, seconds of
+    the final compaction, {folder: its keys})."""
     rng = np.random.default_rng(0)
     writing = compacting = 0.0
     jobs = {}
@@ -93,7 +102,7 @@ def write_store(results: Path, trials: int) -> tuple[float, float, dict]:
                 writer.append(rows[i : i + BATCH])
         writing += time.perf_counter() - start
         start = time.perf_counter()
-        for pattern in PATTERNS:
+        for pattern in PATTERNS if job < COMPACTING_JOBS else ():
             compact.compact_partition(
                 results, store.partition_dir(results, rows[0]["algo"], pattern, rows[0]["M"])
             )
@@ -101,7 +110,9 @@ def write_store(results: Path, trials: int) -> tuple[float, float, dict]:
         for row in rows:
             folder = store.partition_dir(results, row["algo"], row["pattern"], row["M"])
             jobs.setdefault(folder, []).append(row["trial_key"])
-    return writing, compacting, jobs
+    start = time.perf_counter()
+    compact.compact_store(results)
+    return writing, compacting, time.perf_counter() - start, jobs
 
 
 def verdict(value: float, target: float, most: bool = True) -> str:
@@ -111,14 +122,16 @@ def verdict(value: float, target: float, most: bool = True) -> str:
 
 def measure(trials: int, root: Path) -> dict:
     results = root / f"store-{trials}"
-    writing, compacting, keys = write_store(results, trials)
+    writing, compacting, final, keys = write_store(results, trials)
     n = sum(map(len, keys.values()))
     files = [p for p in store.trials_root(results).rglob("*") if p.is_file()]
     data = [p for p in files if p.suffix == ".parquet"]
     figures = {"trials": n, "files": len(files), "parquet files": len(data)}
     figures["bytes per trial"] = sum(p.stat().st_size for p in data) / n
     figures["write trials/s"] = n / writing
-    figures["write+compact trials/s"] = n / (writing + compacting)
+    sample = min(n, COMPACTING_JOBS * SEEDS * len(PATTERNS))
+    figures["job compaction ms"] = compacting / (sample / (SEEDS * len(PATTERNS))) * 1e3
+    figures["final compaction s"] = final
     start = time.perf_counter()
     found = sum(len(store.stored_keys(results, f, k)[0]) for f, k in keys.items())
     figures["lookup all s"] = time.perf_counter() - start
@@ -204,7 +217,8 @@ def print_row(f: dict, first: dict) -> None:
         + (f" {verdict(f['files'], TARGETS['files at 10^6'])}" if n >= 1_000_000 else ""),
         f"write through the driver: {f['write trials/s']:.0f} trials/s "
         + verdict(f["write trials/s"], TARGETS["write trials/s"], most=False)
-        + f"; with each job's compaction {f['write+compact trials/s']:.0f} trials/s",
+        + f"; a job's compaction of its 3 folders {f['job compaction ms']:.0f} ms; "
+        f"compacting the rest at the end {f['final compaction s']:.1f} s",
         f"lookup of all stored keys: {f['lookup all s']:.2f} s "
         + verdict(f["lookup all s"], TARGETS["lookup all s"]),
         f"one job's lookup (300 keys, 3 folders): {f['job lookup ms']:.1f} ms, "

@@ -7,6 +7,7 @@ before any trial runs: :func:`preflight` checks every value a multirun will take
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -206,15 +207,19 @@ def _check_choice(group: str, value) -> None:
 
 
 def _check_param_name(group: str, name: str) -> None:
-    allowed = (
-        OmegaConf.load(CONF_DIR / group / "paper.yaml").keys()
-        if group in PARAM_GROUPS
-        else ["alpha"]
-    )
+    allowed = _group_keys(group)
     if name not in allowed or name not in PARAM_NAMES:
         raise ValueError(
             f"{group}.{name} is not a model parameter: {group} has {', '.join(allowed)}"
         )
+
+
+@functools.cache
+def _group_keys(group: str) -> tuple[str, ...]:
+    """The parameter names a model group has (read once per process, not per value)."""
+    if group not in PARAM_GROUPS:
+        return ("alpha",)
+    return tuple(OmegaConf.load(CONF_DIR / group / "paper.yaml").keys())
 
 
 def _check_count(name: str, value, low: int) -> None:

@@ -39,15 +39,16 @@ def run_job(cfg) -> dict:
         p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
         for p in dict.fromkeys(s.pattern for s in specs)
     }
+    keys = [s.key for s in specs]  # each a hash: computed once
     stored, damaged, loose = set(), {}, set()
     for folder in folders.values():
-        keys, scan = store.stored_keys(results_dir, folder, [s.key for s in specs])
-        stored |= keys
+        found, scan = store.stored_keys(results_dir, folder, keys)
+        stored |= found
         damaged[folder] = scan.damaged
         if scan.loose and os.access(folder, os.W_OK):  # e.g. an old store's one-trial files
             loose.add(folder)
         _name_once(scan)
-    todo = [s for s in specs if cfg.force or s.key not in stored]
+    todo = [s for s, key in zip(specs, keys, strict=True) if cfg.force or key not in stored]
     label = " ".join([f"{cfg.algo.name} M={cfg.M}", *robustness_label(specs[0].params)])
     results = _execute(todo, cfg.executor)
     bar = tqdm(total=len(todo), desc=label, unit="trial", file=sys.stderr, disable=not todo)
