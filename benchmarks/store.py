@@ -142,6 +142,7 @@ def measure(trials: int, root: Path) -> dict:
         assert len(store.stored_keys(results, folder, keys[folder][:SEEDS])[0]) == SEEDS
     figures["job lookup ms"] = (time.perf_counter() - start) * 1e3
     figures["folder trials"] = n / (len(ALGOS) * len(MS) * len(PATTERNS))
+    print(f"  ({n} trials written and looked up: {figures})", flush=True)
     tree = store.trials_root(results)
     for name, code in {
         "verify": f"from pipeline.verify import main; main(['results_dir={results}'])",
@@ -161,6 +162,7 @@ def measure(trials: int, root: Path) -> dict:
     }.items():
         seconds, peak, out = timed_child(code)
         figures[f"{name} s"], figures[f"{name} GB"], figures[f"{name} out"] = seconds, peak, out
+        print(f"  ({name}: {seconds:.1f} s, {peak:.2f} GB, {out[:60]})", flush=True)
     return figures
 
 
