@@ -221,10 +221,15 @@ class SegmentWriter:
             _CLOCK.forget(self)
 
     def _flush(self) -> None:
-        if self._buffer:
-            write_rows(self.results_dir, self._buffer)
-            self.stored += len(self._buffer)
-            self._buffer = []
+        """Write the buffer, a segment per partition; what was written leaves the buffer
+        even when a later partition's write fails."""
+        groups: dict[tuple, list[dict]] = {}
+        for row in self._buffer:
+            groups.setdefault((row["algo"], row["pattern"], row["M"]), []).append(row)
+        for where, group in groups.items():
+            write_rows(self.results_dir, group)
+            self.stored += len(group)
+            self._buffer = [r for r in self._buffer if (r["algo"], r["pattern"], r["M"]) != where]
 
     def flush_if_due(self) -> None:
         """Called by the clock thread: write the buffer once it is ``max_seconds`` old;

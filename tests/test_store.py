@@ -153,10 +153,15 @@ def test_a_failed_write_raises_and_leaves_no_file(tmp_path, rows):
     folder.parent.mkdir(parents=True)
     folder.write_text("a file where the folder goes")
     with pytest.raises(OSError):
-        with store.SegmentWriter(tmp_path, max_rows=1) as writer:
-            writer.append(rows[:1])
-    assert writer.stored == 0
+        with store.SegmentWriter(tmp_path, max_rows=2) as writer:
+            writer.append([rows[3], rows[0]])  # surrounding is written, top_right fails
+    other = store.partition_dir(tmp_path, "fat", "surrounding", 3)
+    assert writer.stored == 1
+    assert store.scan_partition(tmp_path, other).table["trial_key"].to_pylist() == [
+        rows[3]["trial_key"]
+    ]
     assert [p.name for p in folder.parent.iterdir()] == ["M=3"]
+    assert [p.name for p in other.iterdir() if not p.name.startswith("seg-")] == []
 
 
 def test_one_row_per_key_keeps_the_latest(tmp_path, rows):
