@@ -7,6 +7,7 @@ before any trial runs: :func:`preflight` checks every value a multirun will take
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import tempfile
@@ -281,6 +282,24 @@ def _config_names(message: str) -> str:
     return message
 
 
+def _check_patterns(names) -> None:
+    """A non-empty list of known placements, each at most once (a trial is stored once
+    under its key)."""
+    if not isinstance(names, list | tuple) or not names:
+        raise ValueError(
+            f"pattern.names={names!r} is not allowed: need a list of one or more of "
+            + ", ".join(PATTERNS)
+        )
+    names = list(names)
+    for pattern in names:
+        check_trial(pattern=pattern)
+    twice = sorted({p for p in names if names.count(p) > 1})
+    if twice:
+        raise ValueError(
+            f"pattern.names={names} names {', '.join(twice)} more than once: give each once"
+        )
+
+
 def _check_faults(k, M) -> None:
     """faults.count at most M (k = M: every shepherd fails)."""
     try:
@@ -296,11 +315,7 @@ def _check_choice(group: str, value) -> None:
 
 
 def _check_param_name(group: str, name: str) -> None:
-    allowed = (
-        OmegaConf.load(CONF_DIR / group / "paper.yaml").keys()
-        if group in PARAM_GROUPS
-        else ["alpha"]
-    )
+    allowed = _group_keys(group)
     if name not in allowed or name not in PARAM_NAMES:
         raise ValueError(
             f"{group}.{name} is not a model parameter: {group} has {', '.join(allowed)}"
@@ -311,16 +326,6 @@ def _check_m(M) -> None:
     if M is None:
         raise ValueError("M=null is not allowed: need a whole number of shepherds >= 1")
     check_trial(M=M)
-
-
-def _check_patterns(names) -> None:
-    if not isinstance(names, list | tuple) or not names:
-        raise ValueError(
-            f"pattern.names={names!r} is not allowed: need a list of one or more of "
-            + ", ".join(PATTERNS)
-        )
-    for name in names:
-        check_trial(pattern=name)
 
 
 def _check_last_seed(seed_offset, n_seeds) -> None:
@@ -352,6 +357,14 @@ def _check_results_dir(value) -> None:
             f"results_dir={value!r} is not allowed: no folder can be made in {existing} "
             f"({err.strerror.lower()})"
         ) from None
+
+
+@functools.cache
+def _group_keys(group: str) -> tuple[str, ...]:
+    """The parameter names a model group has (read once per process, not per value)."""
+    if group not in PARAM_GROUPS:
+        return ("alpha",)
+    return tuple(OmegaConf.load(CONF_DIR / group / "paper.yaml").keys())
 
 
 def _check_count(name: str, value, low: int) -> None:

@@ -12,9 +12,11 @@ from collections.abc import Iterator
 import joblib
 
 from pipeline.trial_rows import TrialSpec, trial_rows
+from shepherding.results import METRICS
 
 HEARTBEAT_S = 1.0  # how often a dask sweep checks that its scheduler and workers are there
-RESULT_FIELDS = ("steps", "path_length", "sheep_in_goal")
+# The numeric measures of a trial (the metrics table), each checked finite before storing.
+NUMERIC_METRICS = tuple(m.name for m in METRICS if m.dtype != "bool")
 
 
 class ExecutorLostError(Exception):
@@ -26,7 +28,7 @@ def checked(results: Iterator[list[dict]]) -> Iterator[list[dict]]:
     infinity (e.g. from shepherd.d4=1e308 overflowing) is an error naming the trial."""
     for rows in results:
         for row in rows:
-            for field in RESULT_FIELDS:
+            for field in NUMERIC_METRICS:
                 value = row[field]
                 if not math.isfinite(value):
                     raise ValueError(

@@ -3,8 +3,9 @@
     python -m pipeline.run -m algo=proposed,fat,fat_occ,ots M=1,3,5,10
     python -m pipeline.run -m +experiment=paper
 
-Each Hydra job looks up which of its trials are stored, runs only the rest on the
-configured executor, and writes each result atomically as it arrives.
+Each Hydra job looks up which of its trials are stored (reading the key column of its
+folders), runs only the rest on the configured executor, writes arriving results in
+batches (a segment file at least every 2 s), and compacts its folders at the end.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import hydra
 from omegaconf import OmegaConf
 
 import shepherding
-from pipeline import console, executors, store
+from pipeline import compact, console, executors, store
 from pipeline.config import preflight, robustness_label, skip_note, trial_specs
 from pipeline.executors import ExecutorLostError, checked, run_dask, run_local
 from pipeline.stopping import (
@@ -52,38 +53,41 @@ def run_job(cfg) -> dict:
         p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
         for p in dict.fromkeys(s.pattern for s in specs)
     }
-    stored, damaged = set(), []
+    keys = [s.key for s in specs]  # each a hash: computed once
+    stored, damaged, loose = set(), {}, set()
     for folder in folders.values():
-        store.remove_temporaries(folder)
-        rows, bad = store.load_partition(results_dir, folder)
-        stored |= set(rows["trial_key"])
-        damaged += bad
-    for path in damaged:
-        print(f"damaged trial file {path}: recomputing", file=sys.stderr)
-    todo = [s for s in specs if cfg.force or s.key not in stored]
+        found, scan = store.stored_keys(results_dir, folder, keys)
+        stored |= found
+        damaged[folder] = scan.damaged
+        if scan.loose and os.access(folder, os.W_OK):  # e.g. an old store's one-trial files
+            loose.add(folder)
+        _name_once(scan)
+    force = cfg.force  # a config lookup costs ~50 us: once, not per trial
+    todo = [s for s, key in zip(specs, keys, strict=True) if force or key not in stored]
     label = console.job_label(cfg.algo.name, cfg.M, robustness_label(specs[0].params))
     if todo:
         _check_writable(results_dir, next(iter(folders.values())), len(todo))
     results = checked(_execute(todo, cfg.executor))
-    with console.progress_bar(len(todo), label, disable=not todo) as bar:
-        written = {pattern: [] for pattern in folders}
-        try:
+    before, writer = Tally.stored, store.SegmentWriter(results_dir)
+    try:
+        with console.progress_bar(len(todo), label, disable=not todo) as bar, writer:
             for rows in results:
-                for row in rows:
-                    row = {**row, **_provenance()}
-                    store.write_trial(results_dir, row)
-                    Tally.stored += 1
-                    written[row["pattern"]].append(row)
+                writer.append({**row, **_provenance()} for row in rows)
+                Tally.stored = before + writer.stored
                 console.clear_postfix(bar)
                 bar.update(len(rows))
-        finally:
-            for pattern, rows in written.items():
-                store.remember(results_dir, folders[pattern], rows)
+    finally:
+        Tally.stored = before + writer.stored
+    for folder in folders.values():
+        if writer.stored or folder in loose:
+            done = compact.compact_partition(results_dir, folder, damaged[folder])
+            for line in done.lines():
+                print(line, file=sys.stderr)
     counts = {
         "total": len(specs),
         "ran": len(todo),
         "stored": len(specs) - len(todo),
-        "damaged": len(damaged),
+        "damaged": sum(map(len, damaged.values())),
     }
     print(
         f"{label}: {counts['total']} trials, {counts['ran']} ran, "
@@ -104,6 +108,27 @@ def _check_writable(results_dir: Path, folder: Path, missing: int) -> None:
             raise
         line = cannot_write_line(store.trials_root(results_dir), err, missing)
         raise CannotWriteError(line) from None
+
+
+_NAMED: set = set()
+
+
+def _name_once(scan: store.Scan) -> None:
+    """Say once per process which files of a folder are not counted, and why."""
+    for path in scan.damaged:
+        if path not in _NAMED:
+            print(
+                f"damaged trial file {path}: not counted; this job recomputes any of its "
+                "trials it held, and compaction moves it to damaged/",
+                file=sys.stderr,
+            )
+    for path in scan.misplaced:
+        if path not in _NAMED:
+            print(f"misplaced trial file {path}: another folder's; not counted", file=sys.stderr)
+    for path in scan.foreign:
+        if path not in _NAMED:
+            print(f"{path}: not a trial file of this store; skipped", file=sys.stderr)
+    _NAMED.update(scan.damaged + scan.misplaced + scan.foreign)
 
 
 def _execute(todo, executor):
