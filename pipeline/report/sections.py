@@ -2,7 +2,8 @@
 per study, each showing only the columns that vary within it and naming the rest once.
 
 A row's *study* is the set of parameters in which it departs from the paper's values
-(alpha only on the proposed rule's rows: the baselines ignore it); studies that share a
+(a parameter only some algorithms read counts only on their rows, e.g. alpha on the
+proposed rule's); studies that share a
 parameter are one section (e.g. alpha alone, d4 alone and both: the ablation). Cells at
 the paper's values form the first section, so a study's own section lacks its paper-valued
 point. The CSV files keep every column.
@@ -16,7 +17,8 @@ import numpy as np
 import pandas as pd
 
 from pipeline.report.select import PAPER
-from pipeline.report.tables import CELL_KEYS, PARAM_COLUMNS, PROPOSED
+from pipeline.report.tables import CELL_KEYS, PARAM_COLUMNS
+from shepherding.algorithms import UNREAD_VALUES, reads
 
 # Columns that may be named once above a table when they hold one value: the cell keys,
 # the parameters and the trial count (never a measured column, even if constant).
@@ -28,7 +30,6 @@ DESCRIPTIVE = (
     "alpha_baseline",
     "n_trials",
 )
-ONLY_PROPOSED = " (the proposed rule's; the baselines ignore alpha)"
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,7 @@ def sections(table: pd.DataFrame) -> list[Section]:
     """``table`` (summary or paired) split by study, each part compacted."""
     if table.empty:
         return [Section("All cells", {}, table)]
-    table = _blank_ignored_alpha(table)
+    table = _blank_unread(table)
     studies = _departures(table)
     groups = _merge(sorted(set(studies), key=_order))
     parts = []
@@ -58,9 +59,15 @@ def sections(table: pd.DataFrame) -> list[Section]:
     return parts
 
 
-def _blank_ignored_alpha(table: pd.DataFrame) -> pd.DataFrame:
-    if "alpha" in table and "algo" in table:
-        table = table.assign(alpha=table["alpha"].where(table["algo"] == PROPOSED))
+def _blank_unread(table: pd.DataFrame) -> pd.DataFrame:
+    """Each parameter only some algorithms read (alpha, theta, the OTS pair) left blank on
+    the rows of algorithms that do not read it."""
+    if "algo" not in table:
+        return table
+    for column in UNREAD_VALUES:
+        if column in table:
+            read = table["algo"].map(lambda algo, c=column: c in reads(algo)).astype(bool)
+            table = table.assign(**{column: table[column].where(read)})
     return table
 
 
@@ -101,13 +108,20 @@ def _order(study: frozenset) -> tuple:
 def _compact(title: str, rows: pd.DataFrame) -> Section:
     constants, keep = {}, []
     for column in rows.columns:
-        values = rows[column].dropna().unique() if column == "alpha" else rows[column].unique()
+        partial = column in UNREAD_VALUES and "algo" in rows
+        values = rows[column].dropna().unique() if partial else rows[column].unique()
         if column in DESCRIPTIVE and len(values) <= 1 and len(rows) > 1:
             if len(values):
-                constants[column] = _text(values[0]) + (ONLY_PROPOSED if column == "alpha" else "")
+                constants[column] = _text(values[0]) + (_readers(rows, column) if partial else "")
         else:
             keep.append(column)
     return Section(title, constants, rows[keep].reset_index(drop=True))
+
+
+def _readers(rows: pd.DataFrame, column: str) -> str:
+    """ " (read by fat_occ only)", naming the algorithms among ``rows`` that read it."""
+    readers = [a for a in dict.fromkeys(rows["algo"]) if column in reads(a)]
+    return f" (read by {', '.join(readers)} only)" if len(readers) < rows["algo"].nunique() else ""
 
 
 def _text(value) -> str:
