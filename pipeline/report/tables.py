@@ -61,7 +61,7 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     bootstrap interval) and median completion steps and mean path length over successes."""
     keys = cell_columns(trials)
     rows = []
-    for values, cell in trials.groupby(keys, sort=False):
+    for values, cell in canonical(trials).groupby(keys, sort=False):
         n, k = len(cell), int(cell["success"].sum())
         won = cell.loc[cell["success"], ["steps", "path_length"]].to_numpy(dtype=float)
         label = _label("summary", keys, values)
@@ -99,7 +99,7 @@ def paired(trials: pd.DataFrame) -> pd.DataFrame:
         prop, on=match, suffixes=("_baseline", "_proposed")
     )
     rows = []
-    for values, cell in both.groupby(keys, sort=False):
+    for values, cell in both.sort_values("seed", kind="stable").groupby(keys, sort=False):
         sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
         ok = sb & sp
         diff = np.column_stack([_diff(cell, "steps"), _diff(cell, "path_length")])[ok]
@@ -108,6 +108,13 @@ def paired(trials: pd.DataFrame) -> pd.DataFrame:
         counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
         rows.append([*values, *map(int, counts), mean[0], lo[0], hi[0], mean[1], lo[1], hi[1]])
     return ordered(pd.DataFrame(rows, columns=[*keys, *PAIRED_COLUMNS]), keys)
+
+
+def canonical(trials: pd.DataFrame) -> pd.DataFrame:
+    """``trials`` in a canonical order (by seed, then trial key), so that every resample,
+    mean and sum of a cell sees its rows in the same order whatever order the store
+    returned them in: the report is then the same to the byte."""
+    return trials.sort_values(["seed", "trial_key"], kind="stable")
 
 
 def _diff(cell: pd.DataFrame, measure: str) -> np.ndarray:
