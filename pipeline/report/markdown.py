@@ -7,7 +7,16 @@ import math
 import pandas as pd
 
 from pipeline.report.stats import BASE_SEED, N_BOOT
-from pipeline.report.tables import DIFF_PATH, DIFF_STEPS
+from pipeline.report.tables import (
+    ALL_SEEDS_COLUMNS,
+    CENSORED_COLUMNS,
+    DIFF_PATH,
+    DIFF_RMST,
+    DIFF_STEPS,
+    DIFF_SUCCESS,
+    PAIRED_COLUMNS,
+    SUMMARY_COLUMNS,
+)
 
 HEADERS = {
     DIFF_STEPS: "steps: baseline − proposed",
@@ -16,6 +25,14 @@ HEADERS = {
     DIFF_PATH: "path: baseline − proposed",
     f"{DIFF_PATH}_lo": "lo",
     f"{DIFF_PATH}_hi": "hi",
+    DIFF_SUCCESS: "success: baseline − proposed",
+    f"{DIFF_SUCCESS}_lo": "lo",
+    f"{DIFF_SUCCESS}_hi": "hi",
+    DIFF_RMST: "RMST: baseline − proposed",
+    f"{DIFF_RMST}_lo": "lo",
+    f"{DIFF_RMST}_hi": "hi",
+    "success_halfwidth": "success ± (achieved)",
+    "rmst_halfwidth": "RMST ± / RMST (achieved)",
 }
 METHOD = f"""\
 - **Success rate**: successes / trials, with the 95% Wilson score interval
@@ -30,7 +47,53 @@ METHOD = f"""\
   value cannot be resampled, and a zero-width interval would claim certainty. With two or
   more identical values the interval is that value.
 - Trials of different model versions are never pooled: `model_version` is part of every cell.
+- **Time to success** (ours, beside the paper's measures): every trial counts, a failure
+  censored at `max_steps` = τ. The Kaplan–Meier curve S(t) = P(not yet done by step t) is
+  `scipy.stats.ecdf` on `CensoredData` (pointwise 95% log-log band from Greenwood's
+  variance, in `time_to_success.png`). **RMST** is the area under S from 0 to τ: the mean
+  completion time when every trial succeeds, otherwise the mean of min(T, τ). Since all
+  censoring is at τ, that area is exactly the plain mean of the capped times, so its 95%
+  interval is the percentile bootstrap of that mean ({N_BOOT} resamples of all trials, in
+  seed order). `tts_median`: the first step with S(t) ≤ 1/2, blank when fewer than half the
+  trials succeed. `success ±` and `RMST ± / RMST` are the achieved half-widths of the success
+  interval (absolute) and of the RMST interval (relative to RMST), the quantities
+  `replication=precision` targets.
+- Every interval is computed from the cell's trials in seed order, so the report does not
+  depend on the order the store returns them in.
 """
+
+
+PAIRED_ALL_SEEDS = (
+    "Over **every** paired seed (`n_paired`), not only those both solved: the difference in "
+    "success rate with Newcombe's hybrid score interval for paired proportions (Newcombe "
+    "1998, method 10), McNemar's exact two-sided p (`scipy.stats.binomtest` on the "
+    "`only_baseline` of `only_baseline + only_proposed` discordant seeds at 1/2), and the "
+    "paired RMST difference: the mean over seeds of min(T, τ) baseline minus proposed, with "
+    "a 95% paired percentile bootstrap over seeds (seed order). Positive: the baseline "
+    "succeeded more often / took longer.\n"
+)
+
+
+def _without(table: pd.DataFrame, columns) -> pd.DataFrame:
+    return table.drop(columns=[c for c in columns if c in table.columns])
+
+
+def _difference(columns, keep) -> list[str]:
+    return [c for c in columns if c not in keep]
+
+
+def _paired_tables(paired: pd.DataFrame) -> list[str]:
+    if not len(paired):
+        return ["_No `proposed` trials paired with a baseline among these trials._\n"]
+    both_solved = _without(paired, ALL_SEEDS_COLUMNS)
+    all_seeds = _without(paired, _difference(PAIRED_COLUMNS, [*ALL_SEEDS_COLUMNS, "n_paired"]))
+    return [
+        "### Completion time and path length, over seeds both solved\n",
+        markdown_table(both_solved),
+        "### Success and RMST, over every paired seed\n",
+        PAIRED_ALL_SEEDS,
+        markdown_table(all_seeds),
+    ]
 
 
 def markdown_table(table: pd.DataFrame) -> str:
@@ -48,9 +111,11 @@ def markdown_table(table: pd.DataFrame) -> str:
 def _cell(column: str, value) -> str:
     if isinstance(value, float) and math.isnan(value):
         return ""
-    if column.startswith("success"):
+    if column.startswith("success") or column == "rmst_halfwidth":
         return f"{value:.3f}"
-    if column.startswith(("steps", "path")):
+    if column == "mcnemar_p":
+        return f"{value:.2g}"
+    if column.startswith(("steps", "path", "rmst", "tts")):
         return f"{value:.1f}"
     if isinstance(value, float):
         return f"{value:g}"
@@ -73,7 +138,11 @@ def render(info: dict, summary: pd.DataFrame, paired: pd.DataFrame) -> str:
         + "".join(f" x {c}" for c in info["varying"])
         + " (the parameters that vary among these trials).\n",
         "## Summary\n",
-        markdown_table(summary),
+        "Per algorithm and cell, each algorithm on its own (no pairing); the paper's measures.\n",
+        markdown_table(_without(summary, CENSORED_COLUMNS)),
+        "## Time to success, censored at max_steps\n",
+        "Per algorithm and cell, each on its own (no pairing), over all trials.\n",
+        markdown_table(_without(summary, _difference(SUMMARY_COLUMNS, CENSORED_COLUMNS))),
         "## Paired comparison (baseline − proposed)\n",
         "Every algorithm sees the same flock and shepherd start for the same seed, so each "
         "baseline is compared with `proposed` seed by seed. `n_paired`: seeds stored for "
@@ -81,10 +150,9 @@ def render(info: dict, summary: pd.DataFrame, paired: pd.DataFrame) -> str:
         "(**baseline minus proposed**: positive means the proposed rule was quicker / "
         "travelled less), with 95% percentile bootstrap intervals; `only_proposed` / "
         "`only_baseline` / `neither`: seeds solved by one, or by none. `alpha` is not "
-        "matched on, since only the proposed rule reads it.\n",
-        markdown_table(paired)
-        if len(paired)
-        else "_No `proposed` trials paired with a baseline among these trials._\n",
+        "matched on, since only the proposed rule reads it. Every row of this section and of "
+        "`paired.csv` is paired seed by seed; the Summary and Time to success tables are not.\n",
+        *_paired_tables(paired),
         "## Figures\n",
         *info["figures"],
     ]

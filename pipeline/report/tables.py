@@ -2,7 +2,9 @@
 
 A cell is algo x pattern x M x model_version x every parameter column that varies among
 the trials given (trials of different model versions are never pooled). Completion steps
-and path length are summarised over successful trials only (Section 4.3).
+and path length are summarised over successful trials only (Section 4.3); the restricted
+mean time to success (RMST) and the median time to success use every trial, a failure
+censored at max_steps (:mod:`pipeline.report.survival`).
 """
 
 from __future__ import annotations
@@ -10,13 +12,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from pipeline.report.matched import mcnemar_exact_p, newcombe_paired_interval
 from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
+from pipeline.report.survival import capped_times, rmst_summary
 from pipeline.trial_rows import param_columns
 from shepherding import ALGORITHMS, PATTERNS, Params
 
 PARAM_COLUMNS = tuple(param_columns(Params()))
 CELL_KEYS = ("algo", "pattern", "M", "model_version")
-SUMMARY_COLUMNS = (
+PAPER_COLUMNS = (
     "n_trials",
     "n_success",
     "success_rate",
@@ -30,9 +34,19 @@ SUMMARY_COLUMNS = (
     "path_lo",
     "path_hi",
 )
+CENSORED_COLUMNS = (
+    "rmst",
+    "rmst_lo",
+    "rmst_hi",
+    "tts_median",
+    "success_halfwidth",
+    "rmst_halfwidth",
+)
+SUMMARY_COLUMNS = PAPER_COLUMNS + CENSORED_COLUMNS
 PROPOSED = "proposed"
 DIFF_STEPS, DIFF_PATH = "steps_base_minus_prop", "path_base_minus_prop"
-PAIRED_COLUMNS = (
+DIFF_SUCCESS, DIFF_RMST = "success_base_minus_prop", "rmst_base_minus_prop"
+BOTH_SOLVED_COLUMNS = (
     "n_paired",
     "n_both",
     "only_proposed",
@@ -45,6 +59,16 @@ PAIRED_COLUMNS = (
     f"{DIFF_PATH}_lo",
     f"{DIFF_PATH}_hi",
 )
+ALL_SEEDS_COLUMNS = (
+    DIFF_SUCCESS,
+    f"{DIFF_SUCCESS}_lo",
+    f"{DIFF_SUCCESS}_hi",
+    "mcnemar_p",
+    DIFF_RMST,
+    f"{DIFF_RMST}_lo",
+    f"{DIFF_RMST}_hi",
+)
+PAIRED_COLUMNS = BOTH_SOLVED_COLUMNS + ALL_SEEDS_COLUMNS
 
 
 def varying_params(trials: pd.DataFrame) -> list[str]:
@@ -58,14 +82,24 @@ def cell_columns(trials: pd.DataFrame) -> list[str]:
 
 def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     """One row per cell: counts, success rate with its Wilson interval, and mean (with
-    bootstrap interval) and median completion steps and mean path length over successes."""
+    bootstrap interval) and median completion steps and mean path length over successes;
+    then RMST with its interval, the median time to success, and the achieved
+    half-widths: of the success interval, and of the RMST interval relative to RMST."""
     keys = cell_columns(trials)
     rows = []
     for values, cell in canonical(trials).groupby(keys, sort=False):
         n, k = len(cell), int(cell["success"].sum())
         won = cell.loc[cell["success"], ["steps", "path_length"]].to_numpy(dtype=float)
         label = _label("summary", keys, values)
-        rows.append([*values, n, k, k / n, *wilson_interval(k, n), *_over_successes(won, label)])
+        success_ci = wilson_interval(k, n)
+        rmst, lo, hi, median = rmst_summary(
+            cell["steps"], cell["success"], _max_steps(cell), rng_for(f"rmst|{label}")
+        )
+        halfwidths = ((success_ci[1] - success_ci[0]) / 2, (hi - lo) / 2 / rmst)
+        rows.append(
+            [*values, n, k, k / n, *success_ci, *_over_successes(won, label)]
+            + [rmst, lo, hi, median, *halfwidths]
+        )
     return ordered(pd.DataFrame(rows, columns=[*keys, *SUMMARY_COLUMNS]), keys)
 
 
@@ -77,17 +111,28 @@ def _over_successes(won: np.ndarray, label: str) -> tuple:
     return mean[0], lo[0], hi[0], median, mean[1], lo[1], hi[1]
 
 
+def _max_steps(cell: pd.DataFrame) -> float:
+    """The cell's censoring time tau (max_steps is a parameter, so one value per cell)."""
+    (tau,) = cell["max_steps"].unique()
+    return float(tau)
+
+
 def paired(trials: pd.DataFrame) -> pd.DataFrame:
     """For each baseline vs ``proposed``, per pattern x M x model_version x other varying
     parameters: seeds stored for both, how many each solved, and the mean paired
     difference (baseline minus proposed) over seeds both solved, with bootstrap intervals.
+    Over every paired seed: the difference in success rate with Newcombe's paired
+    interval and McNemar's exact p, and the mean paired difference of the capped times
+    min(T, max_steps) (the RMST difference) with a paired bootstrap interval over seeds.
 
     ``alpha`` is not matched on: only the proposed rule reads it (FAT and the others
     ignore it). If it varies among the proposed trials it becomes ``alpha_proposed``."""
     varying = varying_params(trials)
     other = [c for c in varying if c != "alpha"]
     match = ["pattern", "M", "model_version", *other, "seed"]
-    measures = ["alpha", "success", "steps", "path_length"]
+    measures = ["alpha", "success", "steps", "path_length", "capped"]
+    capped = capped_times(trials["steps"], trials["success"], trials["max_steps"])
+    trials = trials.assign(capped=capped)
     prop = trials[trials["algo"] == PROPOSED][match + measures]
     base = trials[trials["algo"] != PROPOSED][["algo", *match, *measures]]
     keys = ["baseline", "pattern", "M", "model_version", *other]
@@ -103,10 +148,18 @@ def paired(trials: pd.DataFrame) -> pd.DataFrame:
         sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
         ok = sb & sp
         diff = np.column_stack([_diff(cell, "steps"), _diff(cell, "path_length")])[ok]
-        lo, hi = bootstrap_mean_ci(diff, rng_for(_label("paired", keys, values)))
+        label = _label("paired", keys, values)
+        lo, hi = bootstrap_mean_ci(diff, rng_for(label))
         mean = diff.mean(axis=0) if ok.any() else np.full(2, np.nan)
         counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
-        rows.append([*values, *map(int, counts), mean[0], lo[0], hi[0], mean[1], lo[1], hi[1]])
+        n, a, c, b, d = map(int, counts)
+        rmst_diff = _diff(cell, "capped")
+        (rmst_lo,), (rmst_hi,) = bootstrap_mean_ci(rmst_diff, rng_for(f"rmst|{label}"))
+        rows.append(
+            [*values, n, a, c, b, d, mean[0], lo[0], hi[0], mean[1], lo[1], hi[1]]
+            + [*newcombe_paired_interval(a, b, c, d), mcnemar_exact_p(b, c)]
+            + [rmst_diff.mean(), rmst_lo, rmst_hi]
+        )
     return ordered(pd.DataFrame(rows, columns=[*keys, *PAIRED_COLUMNS]), keys)
 
 
