@@ -7,6 +7,7 @@ defaults:
   - sheep: paper
   - shepherd: paper
   - world: paper
+  - replication: fixed
   - _self_
 
 M: 5

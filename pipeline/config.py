@@ -17,7 +17,16 @@ from shepherding import Params
 from shepherding.choices import check_fault_count, check_trial
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-GROUPS = ("algo", "pattern", "executor", "sheep", "shepherd", "world", "experiment")
+GROUPS = (
+    "algo",
+    "pattern",
+    "executor",
+    "sheep",
+    "shepherd",
+    "world",
+    "experiment",
+    "replication",
+)
 PARAM_GROUPS = ("sheep", "shepherd", "world")
 TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force")
 PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
@@ -91,6 +100,7 @@ def preflight(argv: list[str]) -> None:
     for key, values in overrides.items():
         for value in values:
             _check_value(key, value)
+    _check_replication(overrides)
     defaults = OmegaConf.load(CONF_DIR / "config.yaml")
     if not any(overrides.get(ONLY_BELOW_M, [OmegaConf.select(defaults, ONLY_BELOW_M)])):
         for k in overrides.get("faults.count", [defaults.faults.count]):
@@ -155,12 +165,46 @@ def _check_value(key: str, value) -> None:
     elif group in ("faults", "noise") and key != ONLY_BELOW_M:
         allowed = ", ".join(k for k in (*ROBUSTNESS, ONLY_BELOW_M) if k.startswith(group))
         raise ValueError(f"{key!r} is not a setting: {group} has {allowed}")
+    elif group == "replication":
+        _check_replication_value(name, value)
     elif key == "algo.name":
         check_trial(algorithm=value)
     elif group == "executor" and name in ("n_jobs", "batch_size", "n_workers"):
         _check_count(key, value, 1)
     elif key == "executor.timeout" and not (isinstance(value, int | float) and value > 0):
         raise ValueError(f"executor.timeout={value!r} is not allowed: need seconds > 0")
+
+
+REPLICATION_KEYS = ("pilot", "halfwidth.success", "halfwidth.time", "max_seeds")
+
+
+def _check_replication_value(name: str, value) -> None:
+    """replication.pilot >= 2 and max_seeds >= 1 (whole numbers), half-widths in (0, 1)."""
+    if name in ("pilot", "max_seeds"):
+        _check_count(f"replication.{name}", value, 2 if name == "pilot" else 1)
+    elif name in ("halfwidth.success", "halfwidth.time"):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < 1:
+            raise ValueError(
+                f"replication.{name}={value!r} is not allowed: need a number in (0, 1)"
+            )
+    else:
+        allowed = ", ".join(f"replication.{k}" for k in REPLICATION_KEYS)
+        raise ValueError(f"'replication.{name}' is not a setting: use {allowed}")
+
+
+def _check_replication(overrides: dict) -> None:
+    """replication.* keys only with replication=precision, and max_seeds >= pilot."""
+    given = [k for k in overrides if k.startswith("replication.")]
+    if given and "precision" not in overrides.get("replication", []):
+        raise ValueError(f"{given[0]} is read only with replication=precision")
+    defaults = OmegaConf.load(CONF_DIR / "replication" / "precision.yaml")
+    for pilot in overrides.get("replication.pilot", [defaults.pilot]):
+        for cap in overrides.get("replication.max_seeds", [defaults.max_seeds]):
+            if cap < pilot:
+                raise ValueError(
+                    f"replication.max_seeds={cap} is not allowed: need at least "
+                    f"replication.pilot={pilot}"
+                )
 
 
 def _named(make, **values):

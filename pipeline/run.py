@@ -20,7 +20,7 @@ import hydra
 from tqdm import tqdm
 
 import shepherding
-from pipeline import store
+from pipeline import replication, store
 from pipeline.config import preflight, robustness_label, skip_note, trial_specs
 from pipeline.executors import run_dask, run_local
 
@@ -109,7 +109,12 @@ def _git_commit() -> str | None:
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def _hydra_job(cfg) -> None:
     try:
-        run_job(cfg)
+        if cfg.replication.name == "precision" and skip_note(cfg) is None:
+            run_job(replication.pilot_cfg(cfg))
+            for job in replication.second_stage(cfg):
+                run_job(job)
+        else:
+            run_job(cfg)
     except ValueError as err:
         sys.exit(f"error: {err}")
 

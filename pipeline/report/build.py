@@ -19,6 +19,7 @@ from pipeline.report.select import (
     quickest,
 )
 from pipeline.report.studies import studies
+from pipeline.report.survival import km_curves
 from pipeline.report.tables import PROPOSED, ordered, paired, summarise, varying_params
 from pipeline.report.trajectories import replay
 from pipeline.store import trials_root
@@ -49,6 +50,7 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         f"- `fig2_performance.png`: {note}.\n",
         _fig1(trials, shown, options.fig1_M, out, progress),
         _ablation(summary, trials, setting, options.ablation_M, out, progress),
+        _time_to_success(at_setting(summary, setting), shown, note, out, progress),
         *studies(summary, trials, setting, out, progress),
     ]
     info = {
@@ -103,6 +105,18 @@ def _fig1(trials, shown, requested, out: Path, progress) -> str:
         "same parameters as Fig. 2; per placement x algorithm the quickest successful trial "
         "(fewest steps, lowest seed on ties), re-simulated from its stored seed and "
         f"parameters (stopping at its stored steps):\n\n{markdown_table(table)}"
+    )
+
+
+def _time_to_success(summary, shown, note: str, out: Path, progress) -> str:
+    """Kaplan-Meier curves at the M of Fig. 1's default rule, and RMST against M."""
+    M = choose_fig1_m(shown, None)
+    progress(f"drawing time_to_success.png (M={M})")
+    curves = km_curves(shown[shown["M"] == M])
+    figures.time_to_success(curves, summary, M, out / "time_to_success.png", note)
+    return (
+        f"- `time_to_success.png`: Kaplan-Meier fraction of trials still running at M = {M} "
+        f"(the largest stored M <= 5), and RMST against M; same trials as Fig. 2 ({note}).\n"
     )
 
 

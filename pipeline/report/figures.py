@@ -344,3 +344,52 @@ def study(panels: dict, axis: str, xlabel: str, path: Path, title: str) -> None:
         fontsize=11,
     )
     _save(fig, path)
+
+
+@_styled("whitegrid")
+def time_to_success(curves: dict, summary: pd.DataFrame, M: int, path: Path, note: str) -> None:
+    """Top row: Kaplan-Meier curves S(t) = fraction of trials still running at step t at
+    this M, failures censored at max_steps, one per algorithm with its pointwise 95% band
+    (``curves``: (pattern, algo) -> SurvivalCurve). Bottom row: RMST (the area under
+    each curve) against M with its 95% interval, from the summary cells."""
+    patterns = _present(summary["pattern"], PATTERNS)
+    algos = _present(summary["algo"], ALGORITHMS)
+    fig, axes = _figure(2, len(patterns), (14, 7.6))
+    for j, pattern in enumerate(patterns):
+        top, bottom = axes[0, j], axes[1, j]
+        rows = summary[summary["pattern"] == pattern]
+        for algo in algos:
+            curve = curves.get((pattern, algo))
+            if curve is not None:
+                top.plot(
+                    curve.t,
+                    curve.s,
+                    drawstyle="steps-post",
+                    color=COLOURS[algo],
+                    linestyle=LINESTYLES[algo],
+                    linewidth=1.4,
+                )
+                top.fill_between(
+                    curve.t, curve.lo, curve.hi, step="post", color=COLOURS[algo], alpha=0.15
+                )
+            line = rows[rows["algo"] == algo].sort_values("M")
+            bottom.plot(line["M"], line["rmst"], **_line_style(algo))
+            bottom.fill_between(
+                line["M"], line["rmst_lo"], line["rmst_hi"], color=COLOURS[algo], alpha=0.15
+            )
+        top.set_title(f"{PLACEMENTS[pattern]}, M = {M}: fraction still running", fontsize=11)
+        top.set_ylim(-0.02, 1.02)
+        top.set_xlabel("step t", fontsize=9)
+        bottom.set_title(f"{PLACEMENTS[pattern]}: restricted mean time to success", fontsize=11)
+        bottom.set_xlabel("number of shepherds M", fontsize=9)
+        bottom.set_xticks(sorted(summary["M"].unique()))
+    axes[0, 0].set_ylabel("P(not yet done by step t)", fontsize=9)
+    axes[1, 0].set_ylabel("RMST (steps, failures count max_steps)", fontsize=9)
+    fig.legend(handles=_legend_handles(algos), loc="outside lower center", ncol=len(algos))
+    fig.suptitle(
+        "Time to success, failures censored at max_steps. Top: Kaplan-Meier curves with "
+        "pointwise 95% bands (log-log, Greenwood). Bottom: RMST = area under the curve up "
+        f"to max_steps, 95% bootstrap interval over all trials.\n{note}",
+        fontsize=11,
+    )
+    _save(fig, path)

@@ -85,3 +85,12 @@ def rmst_summary(steps, success, max_steps: float, rng: np.random.Generator) -> 
     """(rmst, lo, hi, median time) of one cell, rows already in canonical order."""
     lo, hi = bootstrap_mean_ci(capped_times(steps, success, max_steps), rng)
     return rmst(steps, success, max_steps), lo[0], hi[0], median_time(steps, success, max_steps)
+
+
+def km_curves(trials) -> dict:
+    """{(pattern, algo): SurvivalCurve} for trials of one M at one setting."""
+    curves = {}
+    for (pattern, algo), cell in trials.groupby(["pattern", "algo"], sort=True):
+        (tau,) = cell["max_steps"].unique()
+        curves[(pattern, algo)] = km_curve(cell["steps"], cell["success"], float(tau))
+    return curves
