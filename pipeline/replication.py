@@ -36,7 +36,7 @@ LEVEL = 0.95
 @dataclass(frozen=True)
 class Plan:
     """Seeds chosen for one cell and why: n seeds in all, n_success and n_time the
-    counts each target needs (before the pilot floor and the cap)."""
+    counts each target needs (at least the pilot, before the cap)."""
 
     n: int
     n_success: int
@@ -44,18 +44,23 @@ class Plan:
     capped: bool
 
 
+def stein_n(sd: float, halfwidth: float, n0: int) -> int:
+    """Stein's second-stage total: max(n0, ceil((t_{n0-1, 0.975} sd / halfwidth)^2)),
+    with sd estimated from the n0 pilot values."""
+    quantile = t.ppf((1 + LEVEL) / 2, n0 - 1)
+    return max(n0, math.ceil((quantile * sd / halfwidth) ** 2))
+
+
 def seeds_needed(success, steps, max_steps, replication) -> Plan:
-    """Stein's second-stage size from the pilot's results (arrays [n0])."""
+    """The seeds one cell needs, from its pilot's results (arrays [n0])."""
     success = np.asarray(success, dtype=bool)
     n0 = len(success)
-    quantile = t.ppf((1 + LEVEL) / 2, n0 - 1)
     z2 = norm.ppf((1 + LEVEL) / 2) ** 2
     p = (success.sum() + z2 / 2) / (n0 + z2)
-    n_success = math.ceil(quantile**2 * p * (1 - p) / replication.halfwidth.success**2)
+    n_success = stein_n(math.sqrt(p * (1 - p)), replication.halfwidth.success, n0)
     capped = capped_times(steps, success, max_steps)
-    target = replication.halfwidth.time * capped.mean()
-    n_time = math.ceil((quantile * capped.std(ddof=1) / target) ** 2)
-    wanted = max(n0, n_success, n_time)
+    n_time = stein_n(capped.std(ddof=1), replication.halfwidth.time * capped.mean(), n0)
+    wanted = max(n_success, n_time)
     return Plan(
         min(wanted, replication.max_seeds), n_success, n_time, wanted > replication.max_seeds
     )
