@@ -5,7 +5,8 @@
 Runs ``-m algo=proposed,fat,fat_occ,ots M=1,3,5,10`` (100 seeds) into a temporary store,
 or uses DIR if it already holds that sweep, then times the report: as the sweep leaves
 it (the per-folder row cache filled by the pipeline), again, and once with the cache
-deleted (every file read and verified). Target: at most 20 s on the 2-core machine.
+deleted (every file read and verified). Target: at most 10 s on the 2-core machine, with
+the time-to-success columns (KM, RMST, paired success statistics) and time_to_success.png.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import time
 from pathlib import Path
 
 SWEEP = ["-m", "algo=proposed,fat,fat_occ,ots", "M=1,3,5,10", "n_seeds=100"]
-TARGET_S = 20.0
+TARGET_S = 10.0
 
 
 def timed(command: list[str]) -> float:
@@ -48,6 +49,8 @@ def main() -> None:
             f"out_dir={Path(tmp) / 'out'}",
         ]
         times = {"after the sweep": timed(report), "again": timed(report)}
+        made = Path(tmp) / "out" / "time_to_success.png"
+        print(f"time_to_success.png written: {made.is_file() and made.stat().st_size > 0}")
         shutil.rmtree(results / "cache", ignore_errors=True)
         times["cache deleted"] = timed(report)
         for label, seconds in times.items():
