@@ -4,15 +4,14 @@
 
 Runs ``-m algo=proposed,fat,fat_occ,ots M=1,3,5,10`` (100 seeds) into a temporary store,
 or uses DIR if it already holds that sweep, then times the report: as the sweep leaves
-it (the per-folder row cache filled by the pipeline; this first build also draws the
-page's animations), again (animations cached), and once with the row cache deleted
-(every file read and verified). Target: at most 10 s without drawing animations.
+it draws the page's animations), and again (animations found in the report folder; every
+trial file is still read in full, page checksums verified). Target: at most 10 s without
+drawing animations, with the time-to-success columns and time_to_success.png.
 """
 
 from __future__ import annotations
 
 import argparse
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -49,11 +48,11 @@ def main() -> None:
             f"out_dir={Path(tmp) / 'out'}",
         ]
         times = {"after the sweep, drawing animations": timed(report), "again": timed(report)}
-        shutil.rmtree(results / "cache", ignore_errors=True)
-        times["cache deleted"] = timed(report)
+        made = Path(tmp) / "out" / "time_to_success.png"
+        print(f"time_to_success.png written: {made.is_file() and made.stat().st_size > 0}")
         for label, seconds in times.items():
             print(f"report on 4,800 trials, {label}: {seconds:.1f} s")
-        worst = max(times["again"], times["cache deleted"])
+        worst = times["again"]
         verdict = "met" if worst <= TARGET_S else "NOT met"
         drawing = times["after the sweep, drawing animations"] - times["again"]
         print(f"drawing the page's animations added {drawing:.1f} s to the first build")

@@ -24,7 +24,7 @@ import hydra
 from omegaconf import OmegaConf
 
 import shepherding
-from pipeline import compact, console, executors, store
+from pipeline import compact, console, executors, replication, store
 from pipeline.config import preflight, robustness_label, skip_note, trial_specs
 from pipeline.executors import ExecutorLostError, checked, run_dask, run_local
 from pipeline.stopping import (
@@ -188,7 +188,12 @@ def _hydra_job(cfg) -> None:
     global _jobs_run
     _jobs_run += 1
     try:
-        run_job(cfg)
+        if cfg.replication.name == "precision" and skip_note(cfg) is None:
+            run_job(replication.pilot_cfg(cfg))
+            for job in replication.second_stage(cfg):
+                run_job(job)
+        else:
+            run_job(cfg)
     except ValueError as err:
         sys.exit(f"error: {err}")
     except CannotWriteError as err:

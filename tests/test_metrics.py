@@ -31,7 +31,8 @@ def test_a_trial_stored_before_a_metric_existed_reads_it_blank(tmp_path):
     newest = METRICS[-1].name  # as if this metric had been added after the file was written
     table = pq.read_table(path)
     pq.write_table(table.drop_columns([newest]), path, write_page_checksum=True)
-    rows, damaged = store.load_partition(tmp_path, path.parent)
-    assert damaged == [] and len(rows) == 1
+    scan = store.scan_partition(tmp_path, path.parent)
+    assert scan.damaged == [] and scan.table.num_rows == 1
+    rows = scan.table.to_pandas()
     assert rows[newest].isna().all()
     assert rows["steps"].iloc[0] == row["steps"] and rows["trial_key"].iloc[0] == spec.key
