@@ -120,8 +120,8 @@ def animate(
     """Write a recorded trial (``simulate(..., record=True)``) to ``path`` as a GIF of
     about ``seconds`` at ``fps`` (a frame every ``every`` steps if given); returns the path.
 
-    >>> from shepherding import simulate
-    >>> animate(simulate("proposed", 5, "bottom_left", 3, record=True), "trial.gif")
+    >>> from shepherding import ALGORITHMS, simulate
+    >>> animate(simulate(ALGORITHMS[0], 5, "bottom_left", 3, record=True), "trial.gif")
     """
     path = Path(path)
     times = frame_times(result.steps, fps, every, seconds)
