@@ -157,7 +157,7 @@ def sweep_until_stored(address: str, results: Path, n: int) -> subprocess.Popen:
         text=True,
     )
     deadline = time.monotonic() + 120
-    while len(list(store.trials_root(results).rglob("*.parquet"))) < n:
+    while store.count_trials(results) < n:
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.01)
     return proc
@@ -177,7 +177,7 @@ def test_lost_scheduler_or_workers_end_in_one_line_and_rerun_completes(cluster, 
         _, err = sweep.communicate()
         raise AssertionError(f"the sweep hung after losing the {lost}: {err}") from None
     took = time.monotonic() - start
-    n = len(list(store.trials_root(tmp_path).rglob("*.parquet")))
+    n = store.count_trials(tmp_path)
     what = "was lost mid-sweep" if lost == "scheduler" else "has no workers for 5 s"
     assert sweep.returncode == 1 and "Traceback" not in err
     assert err.strip().splitlines()[-1] == (
