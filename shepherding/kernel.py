@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from shepherding.choices import ALGORITHMS, check_trial
+from shepherding.kernel_grid import GRID_MIN_N, build_grid, grid_work, later_partners
 from shepherding.params import Params
 from shepherding.results import SimulationResult, Trajectory
 
@@ -160,7 +161,7 @@ def _numpy_sum(values, n):
 @njit(cache=True)
 def sheep_work(N):
     """Scratch for sheep_moves: (heading, separation, alignment, cohesion, repulsion
-    sums [N, 2], neighbour counts [N], shepherd counts [N])."""
+    sums [N, 2], neighbour counts [N], shepherd counts [N], the neighbour grid)."""
     return (
         np.empty((N, 2)),
         np.empty((N, 2)),
@@ -169,6 +170,7 @@ def sheep_work(N):
         np.empty((N, 2)),
         np.empty(N, np.int64),
         np.empty(N, np.int64),
+        grid_work(N),
     )
 
 
@@ -179,9 +181,11 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     sheep [N, 2], shepherds [M, 2] of which the sheep see only those ``present`` [M],
     prev_move [N, 2] = u(t-1). Each pair of sheep is
     visited once (i < j); its terms reach sheep i and j in increasing partner index,
-    the reference's order, and psi(-x) = -psi(x) exactly. work: from sheep_work(N).
+    the reference's order, and psi(-x) = -psi(x) exactly. From GRID_MIN_N sheep on, the
+    partners j > i come from :mod:`shepherding.kernel_grid` (the same pairs within r, in
+    the same order), not from all j > i. work: from sheep_work(N).
     """
-    heading, sep, ali, coh, rep, count, rep_count = work
+    heading, sep, ali, coh, rep, count, rep_count, grid = work
     N, M = sheep.shape[0], shepherds.shape[0]
     r, r_floor, sign = model[R], model[R_FLOOR], model[ALIGNMENT_SIGN]
     reach2 = r * r * _REACH_MARGIN
@@ -194,9 +198,13 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
             rep[i, a] = 0.0
         count[i] = 0
         rep_count[i] = 0
+    build_grid(sheep, r if N >= GRID_MIN_N else math.inf, grid)
+    partners = grid[3]
     for i in range(N):
         xi, yi = sheep[i, 0], sheep[i, 1]
-        for j in range(i + 1, N):
+        first, stop = later_partners(i, grid)
+        for m in range(first, stop):
+            j = partners[m]
             dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
             d2 = dx * dx + dy * dy
             if d2 >= reach2:

@@ -1,0 +1,101 @@
+"""A uniform grid over the flock for the kernel's sheep-sheep neighbour search.
+
+Sheep see each other only within r (Section 2), so at large N most pairs are too far
+apart to matter. The grid buckets the sheep into square cells of side at least r, so
+every sheep within r of sheep i lies in the 3 x 3 block of cells around i's cell. Each
+cell gets the list of the sheep in its block, written in increasing index (the sheep
+are visited in index order, no sorting), and :func:`build_grid` notes where each sheep
+sits in its own cell's list. The candidates j > i for sheep i are then the rest of that
+list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
+adds every neighbour term in the reference's order, increasing partner index, and
+stays bit-equal to it. Below GRID_MIN_N sheep the grid is one cell (all pairs).
+Compiled with ``cache=True``, no fastmath, no threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# From this many sheep on the kernel uses cells of side r (measured: benchmarks/kernel.py).
+GRID_MIN_N = 100
+# The cells are a little wider than r, so rounding in the cell index can never put two
+# sheep closer than r into cells two apart (the index errors are ~1e-12 cells at most).
+CELL_MARGIN = 1.0 + 1e-6
+# Cells at most this many per sheep (plus a few): a flock scattered far apart gets
+# coarser cells instead of a huge, mostly empty grid. Coarser cells only add candidates.
+CELLS_PER_SHEEP = 2
+
+
+@njit(cache=True)
+def grid_work(N):
+    """Scratch for one step's grid, reused between steps: (cell of each sheep [N], each
+    sheep's slot in its own cell's list [N], first slot of each cell's list and one past
+    the last [cells + 1], the lists [9 N], sheep per cell [cells])."""
+    cells = CELLS_PER_SHEEP * N + 16
+    return (
+        np.empty(N, np.int64),
+        np.empty(N, np.int64),
+        np.empty(cells + 1, np.int64),
+        np.empty(9 * N, np.int64),
+        np.empty(cells, np.int64),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def build_grid(sheep, r, grid):
+    """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if r is
+    infinite or a position is not finite: then every sheep is every sheep's candidate)."""
+    cell_of, own_slot, start, lists, count = grid
+    N = sheep.shape[0]
+    x0, y0 = math.inf, math.inf
+    x1, y1 = -math.inf, -math.inf
+    for i in range(N):
+        x, y = sheep[i, 0], sheep[i, 1]
+        x0, x1 = min(x0, x), max(x1, x)
+        y0, y1 = min(y0, y), max(y1, y)
+    columns, rows, side = 1, 1, math.inf
+    if math.isfinite(r) and math.isfinite(x1 - x0) and math.isfinite(y1 - y0):
+        side = r * CELL_MARGIN
+        columns, rows = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
+        while columns * rows > count.shape[0]:
+            side *= 2.0
+            columns, rows = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
+    cells = columns * rows
+    for c in range(cells):
+        count[c] = 0
+    for i in range(N):
+        c = 0
+        if cells > 1:
+            c = int((sheep[i, 0] - x0) / side) * rows + int((sheep[i, 1] - y0) / side)
+        cell_of[i] = c
+        count[c] += 1
+    start[0] = 0
+    for c in range(cells):  # a cell's list: the sheep of the 3 x 3 block around it
+        a, b = divmod(c, rows)
+        size = 0
+        for a2 in range(max(a - 1, 0), min(a + 2, columns)):
+            for b2 in range(max(b - 1, 0), min(b + 2, rows)):
+                size += count[a2 * rows + b2]
+        start[c + 1] = start[c] + size
+    for c in range(cells):
+        count[c] = start[c]  # from here on: the next free slot of each list
+    for j in range(N):
+        a, b = divmod(cell_of[j], rows)
+        for a2 in range(max(a - 1, 0), min(a + 2, columns)):
+            for b2 in range(max(b - 1, 0), min(b + 2, rows)):
+                c = a2 * rows + b2
+                if c == cell_of[j]:
+                    own_slot[j] = count[c]
+                lists[count[c]] = j
+                count[c] += 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def later_partners(i, grid):
+    """(first, stop): the slots of the grid's lists holding the candidates j > i for
+    sheep i's neighbours, in increasing j (every sheep within r of i is among them)."""
+    cell_of, own_slot, start, _, _ = grid
+    return own_slot[i] + 1, start[cell_of[i] + 1]
