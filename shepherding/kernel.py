@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from shepherding.choices import ALGORITHMS, check_trial
-from shepherding.kernel_grid import GRID_MIN_N, build_grid, grid_work, later_partners
+from shepherding.kernel_grid import GRID_MIN_N, grid_pair_sums, grid_work
 from shepherding.params import Params
 from shepherding.results import SimulationResult, Trajectory
 
@@ -179,11 +179,9 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     """u_i(t) = c1 u_i1 + c2 u_i2 + c3 u_i3 + c4 u_i4 (Section 2, Eq. 1) into move [N, 2].
 
     sheep [N, 2], shepherds [M, 2] of which the sheep see only those ``present`` [M],
-    prev_move [N, 2] = u(t-1). Each pair of sheep is
-    visited once (i < j); its terms reach sheep i and j in increasing partner index,
-    the reference's order, and psi(-x) = -psi(x) exactly. From GRID_MIN_N sheep on, the
-    partners j > i come from :mod:`shepherding.kernel_grid` (the same pairs within r, in
-    the same order), not from all j > i. work: from sheep_work(N).
+    prev_move [N, 2] = u(t-1). The sheep-sheep sums are
+    :func:`shepherding.kernel_grid.sheep_pair_sums` (in the reference's order, from a
+    neighbour grid at large N). work: from sheep_work(N).
     """
     heading, sep, ali, coh, rep, count, rep_count, grid = work
     N, M = sheep.shape[0], shepherds.shape[0]
@@ -198,37 +196,36 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
             rep[i, a] = 0.0
         count[i] = 0
         rep_count[i] = 0
-    build_grid(sheep, r if N >= GRID_MIN_N else math.inf, grid)
-    partners = grid[3]
-    for i in range(N):
-        xi, yi = sheep[i, 0], sheep[i, 1]
-        first, stop = later_partners(i, grid)
-        for m in range(first, stop):
-            j = partners[m]
-            dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
-            d2 = dx * dx + dy * dy
-            if d2 >= reach2:
-                continue
-            d = math.sqrt(d2)
-            if not (0.0 < d < r):  # N_i(t): 0 < |p_j - p_i| < r
-                continue
-            scale = _psi_scale(d, r_floor)
-            px, py = dx / scale, dy / scale
-            fx, fy = dx / d, dy / d
-            sep[i, 0] += px
-            sep[i, 1] += py
-            sep[j, 0] -= px
-            sep[j, 1] -= py
-            coh[i, 0] += fx
-            coh[i, 1] += fy
-            coh[j, 0] -= fx
-            coh[j, 1] -= fy
-            ali[i, 0] += heading[j, 0]
-            ali[i, 1] += heading[j, 1]
-            ali[j, 0] += heading[i, 0]
-            ali[j, 1] += heading[i, 1]
-            count[i] += 1
-            count[j] += 1
+    if N >= GRID_MIN_N:  # sheep-sheep partners from a neighbour grid
+        grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid)
+    else:
+        for i in range(N):
+            xi, yi = sheep[i, 0], sheep[i, 1]
+            for j in range(i + 1, N):
+                dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
+                d2 = dx * dx + dy * dy
+                if d2 >= reach2:
+                    continue
+                d = math.sqrt(d2)
+                if not (0.0 < d < r):  # N_i(t): 0 < |p_j - p_i| < r
+                    continue
+                scale = _psi_scale(d, r_floor)
+                px, py = dx / scale, dy / scale
+                fx, fy = dx / d, dy / d
+                sep[i, 0] += px
+                sep[i, 1] += py
+                sep[j, 0] -= px
+                sep[j, 1] -= py
+                coh[i, 0] += fx
+                coh[i, 1] += fy
+                coh[j, 0] -= fx
+                coh[j, 1] -= fy
+                ali[i, 0] += heading[j, 0]
+                ali[i, 1] += heading[j, 1]
+                ali[j, 0] += heading[i, 0]
+                ali[j, 1] += heading[i, 1]
+                count[i] += 1
+                count[j] += 1
     for i in range(N):
         for ell in range(M):
             if not present[ell]:

@@ -8,7 +8,7 @@ are visited in index order, no sorting), and :func:`build_grid` notes where each
 sits in its own cell's list. The candidates j > i for sheep i are then the rest of that
 list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
 adds every neighbour term in the reference's order, increasing partner index, and
-stays bit-equal to it. Below GRID_MIN_N sheep the grid is one cell (all pairs).
+stays bit-equal to it. Below GRID_MIN_N sheep every j > i is a candidate (no grid).
 Compiled with ``cache=True``, no fastmath, no threads.
 """
 
@@ -31,24 +31,28 @@ CELLS_PER_SHEEP = 2
 
 @njit(cache=True)
 def grid_work(N):
-    """Scratch for one step's grid, reused between steps: (cell of each sheep [N], each
-    sheep's slot in its own cell's list [N], first slot of each cell's list and one past
-    the last [cells + 1], the lists [9 N], sheep per cell [cells])."""
+    """Scratch for :func:`sheep_pair_sums`, reused between steps: the grid (cell of each
+    sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
+    list and one past the last [cells + 1], the lists [9 N], sheep per cell [cells]) and
+    one sheep's near partners (index; offset x, y, then phi(offset) x, y; squared
+    distance, then distance; psi(offset) x, y; [N] each)."""
     cells = CELLS_PER_SHEEP * N + 16
-    return (
+    grid = (
         np.empty(N, np.int64),
         np.empty(N, np.int64),
         np.empty(cells + 1, np.int64),
         np.empty(9 * N, np.int64),
         np.empty(cells, np.int64),
     )
+    near = (np.empty(N, np.int64), np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N))
+    return grid, near
 
 
 @njit(cache=True, error_model="numpy")
 def build_grid(sheep, r, grid):
-    """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if r is
-    infinite or a position is not finite: then every sheep is every sheep's candidate)."""
-    cell_of, own_slot, start, lists, count = grid
+    """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if a position
+    is not finite: then every sheep is every sheep's candidate)."""
+    cell_of, own_slot, start, lists, count = grid[0]
     N = sheep.shape[0]
     x0, y0 = math.inf, math.inf
     x1, y1 = -math.inf, -math.inf
@@ -57,7 +61,7 @@ def build_grid(sheep, r, grid):
         x0, x1 = min(x0, x), max(x1, x)
         y0, y1 = min(y0, y), max(y1, y)
     columns, rows, side = 1, 1, math.inf
-    if math.isfinite(r) and math.isfinite(x1 - x0) and math.isfinite(y1 - y0):
+    if math.isfinite(x1 - x0) and math.isfinite(y1 - y0):
         side = r * CELL_MARGIN
         columns, rows = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
         while columns * rows > count.shape[0]:
@@ -97,5 +101,63 @@ def build_grid(sheep, r, grid):
 def later_partners(i, grid):
     """(first, stop): the slots of the grid's lists holding the candidates j > i for
     sheep i's neighbours, in increasing j (every sheep within r of i is among them)."""
-    cell_of, own_slot, start, _, _ = grid
+    cell_of, own_slot, start, _, _ = grid[0]
     return own_slot[i] + 1, start[cell_of[i] + 1]
+
+
+@njit(cache=True, error_model="numpy")
+def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid):
+    """Add, for every sheep i and every j in N_i(t) (0 < |p_j - p_i| < r), psi(p_j - p_i)
+    to sep[i], phi(p_j - p_i) to coh[i], heading[j] = phi(u_j(t-1)) to ali[i] and 1 to
+    count[i] (Eq. 1's sums; the arrays [N, 2] / [N] arrive zeroed), in increasing j.
+
+    Each pair is visited once (i < j, i increasing) and reaches both sheep, so every
+    sheep gets its terms in increasing partner index, the reference's order, and
+    psi(-x) = -psi(x) exactly. Candidates come from the grid; those with
+    |p_j - p_i|^2 < reach2 (r^2 and a hair) are gathered, their sqrt and quotients taken
+    in one loop (which vectorises), and the exact test on the distance decides.
+    grid: from grid_work(N).
+    """
+    N = sheep.shape[0]
+    build_grid(sheep, r, grid)
+    partners = grid[0][3]
+    near, near_x, near_y, near_d, psi_x, psi_y = grid[1]
+    for i in range(N):
+        xi, yi = sheep[i, 0], sheep[i, 1]
+        n_near = 0  # the candidates within reach2, gathered branch-free (~40 % are)
+        first, stop = later_partners(i, grid)
+        for m in range(first, stop):
+            j = partners[m]
+            dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
+            d2 = dx * dx + dy * dy
+            near[n_near], near_x[n_near], near_y[n_near], near_d[n_near] = j, dx, dy, d2
+            n_near += d2 < reach2
+        for m in range(n_near):
+            d = math.sqrt(near_d[m])
+            near_d[m] = d
+            scale = d * d * d if d >= r_floor else d * (r_floor * r_floor)  # _psi_scale
+            psi_x[m], psi_y[m] = near_x[m] / scale, near_y[m] / scale
+            near_x[m], near_y[m] = near_x[m] / d, near_y[m] / d
+        sep_x, sep_y, coh_x, coh_y = sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1]
+        ali_x, ali_y, n_i = ali[i, 0], ali[i, 1], count[i]
+        for m in range(n_near):
+            if not (0.0 < near_d[m] < r):  # N_i(t): 0 < |p_j - p_i| < r
+                continue
+            j = near[m]
+            px, py, fx, fy = psi_x[m], psi_y[m], near_x[m], near_y[m]
+            sep_x += px
+            sep_y += py
+            sep[j, 0] -= px
+            sep[j, 1] -= py
+            coh_x += fx
+            coh_y += fy
+            coh[j, 0] -= fx
+            coh[j, 1] -= fy
+            ali_x += heading[j, 0]
+            ali_y += heading[j, 1]
+            ali[j, 0] += heading[i, 0]
+            ali[j, 1] += heading[i, 1]
+            n_i += 1
+            count[j] += 1
+        sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = sep_x, sep_y, coh_x, coh_y
+        ali[i, 0], ali[i, 1], count[i] = ali_x, ali_y, n_i

@@ -48,7 +48,9 @@ def test_preset_sweeps():
     assert resilience["faults.step"] == [100] and resilience["faults.only_below_M"] == [True]
     assert resilience["algo"] == ["proposed", "fat"] and resilience["M"] == [5, 10]
     assert _preset_values(["noise"])["noise.sigma"] == [0, 1, 2, 5, 10]
-    assert _preset_values(["flock_size"])["sheep.N"] == [25, 50, 100, 200]
+    flock = _preset_values(["flock_size"])
+    assert flock["sheep.N"] == [25, 50, 100, 200, 500, 1000] and flock["M"] == [5, 10]
+    assert flock["algo"] == ["proposed", "fat", "fat_occ", "ots_strombom"]
 
 
 def test_preflight_checks_faults_against_every_m_of_the_sweep():

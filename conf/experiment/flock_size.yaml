@@ -1,12 +1,14 @@
 # @package _global_
 # Flock size: python -m pipeline.run -m +experiment=flock_size
-# N sheep on the same disc of radius 80 (a larger flock is a denser one).
-# 100 seeds x 3 placements: 4,800 trials, about 1 minute on 2 cores (measured:
-# 47 s with the 1,200 N = 50 trials already stored by +experiment=resilience).
+# N sheep on the same disc of radius 80 (a larger flock is a denser one), every algorithm
+# but ots (ots_strombom is its working variant), M = 5 and 10: 100 seeds x 3 placements,
+# 14,400 trials. Small flocks first, so a run stopped early has whole sizes. The kernel
+# uses a neighbour grid from N = 100 on; a flock packed into the goal is still ~N^2 / 2
+# pairs within r, so N = 1,000 costs ~2 ms a step (benchmarks/kernel.py).
 n_seeds: 100
 hydra:
   sweeper:
     params:
-      algo: proposed,fat
+      sheep.N: 25,50,100,200,500,1000
+      algo: proposed,fat,fat_occ,ots_strombom
       M: 5,10
-      sheep.N: 25,50,100,200
