@@ -257,12 +257,12 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
 @njit(cache=True)
 def shepherd_work(N):
     """Scratch for the shepherd functions, [N] each: (to_goal, seen, distance, and for
-    FAT-OCC order, sort buffer, unit offsets x and y, kept list, kept flags)."""
+    FAT-OCC visiting order, sort keys / unit offsets x, unit offsets y, kept list,
+    kept flags)."""
     return (
         np.empty(N),
         np.empty(N, np.int64),
         np.empty(N),
-        np.empty(N, np.int64),
         np.empty(N, np.int64),
         np.empty(N),
         np.empty(N),
@@ -344,27 +344,17 @@ def _target(algorithm, sheep, qx, qy, point, model, to_goal):
 
 
 @njit(cache=True, error_model="numpy")
-def _stable_sort(keys, items, n, buffer):
-    """Sort items[:n] by keys[items] (bottom-up merge sort, equal keys keep their order)."""
-    src, dst = items, buffer
-    width, swapped = 1, False
-    while width < n:
-        for lo in range(0, n, 2 * width):
-            mid, hi = min(lo + width, n), min(lo + 2 * width, n)
-            a, b = lo, mid
-            for out in range(lo, hi):
-                if b < hi and (a >= mid or keys[src[b]] < keys[src[a]]):
-                    dst[out] = src[b]
-                    b += 1
-                else:
-                    dst[out] = src[a]
-                    a += 1
-        src, dst = dst, src
-        swapped = not swapped
-        width *= 2
-    if swapped:
-        for m in range(n):
-            items[m] = src[m]
+def _rank_order(keys, items, n, order):
+    """order[:n] = items[:n] sorted by keys[:n], equal keys keeping their order: each
+    item's rank is counted (O(n^2) comparisons without a branch, which vectorise; for
+    the few dozen sheep a shepherd sees, faster than a sort's unpredictable branches)."""
+    for a in range(n):
+        key, rank = keys[a], 0
+        for b in range(n):
+            rank += keys[b] < key
+        for b in range(a):
+            rank += keys[b] == key
+        order[rank] = items[a]
 
 
 @njit(cache=True, error_model="numpy")
@@ -384,45 +374,58 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     every sheep kept so far. The wrapped gap is the angle between the unit offsets, so
     for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
     threshold (and for theta >= pi) the reference's atan2 form decides.
+
+    Each pair's test decides alone, so a sheep's tests against the kept are first only
+    counted, without a branch (a loop that vectorises): any dot above the guard band
+    hides it, none within the band or above keeps it, and only a dot within the band
+    sends it through the pair-by-pair tests. The same sets, with few mispredicted
+    branches (which, not arithmetic, were FAT-OCC's cost).
     """
-    _, seen, distance, order, buffer, unit_x, unit_y, kept_list, kept = work
+    _, seen, distance, order, unit_x, unit_y, kept_list, kept = work
     for m in range(n_seen):
-        j = seen[m]
-        order[m] = j
-        kept[j] = False
-        unit_x[j] = (sheep[j, 0] - qx) / distance[j]
-        unit_y[j] = (sheep[j, 1] - qy) / distance[j]
-    _stable_sort(distance, order, n_seen, buffer)
+        unit_x[m] = distance[seen[m]]  # the sort keys, contiguous for _rank_order
+        kept[seen[m]] = False
+    _rank_order(unit_x, seen, n_seen, order)
+    for m in range(n_seen):  # unit offsets in visiting order
+        j = order[m]
+        unit_x[m] = (sheep[j, 0] - qx) / distance[j]
+        unit_y[m] = (sheep[j, 1] - qy) / distance[j]
     cos_theta = math.cos(theta)
     by_cosine = theta < math.pi
-    n_kept = 0
+    low, high = cos_theta - _GAP_GUARD, cos_theta + _GAP_GUARD
+    n_kept = 0  # the kept: kept_list[:n_kept], their unit offsets in unit_x/y[:n_kept]
     for m in range(n_seen):
         j = order[m]
-        visible = True
-        for c in range(n_kept):
-            ell = kept_list[c]
-            if by_cosine:
-                dot = unit_x[j] * unit_x[ell] + unit_y[j] * unit_y[ell]
-                if dot < cos_theta - _GAP_GUARD:
-                    continue
-                if dot > cos_theta + _GAP_GUARD:
-                    visible = False
+        jx, jy = unit_x[m], unit_y[m]
+        hidden, unsure = 0, 0
+        if by_cosine:
+            for c in range(n_kept):
+                dot = jx * unit_x[c] + jy * unit_y[c]
+                hidden += dot > high
+                unsure += dot >= low
+        if not by_cosine or (hidden == 0 and unsure > 0):
+            for c in range(n_kept):
+                ell = kept_list[c]
+                if by_cosine:
+                    dot = jx * unit_x[c] + jy * unit_y[c]
+                    if dot < low:
+                        continue
+                ax, ay = sheep[j, 0] - qx, sheep[j, 1] - qy
+                bx, by = sheep[ell, 0] - qx, sheep[ell, 1] - qy
+                if not _reference_gap(ax, ay, bx, by) > theta:
+                    hidden += 1
                     break
-            ax, ay = sheep[j, 0] - qx, sheep[j, 1] - qy
-            bx, by = sheep[ell, 0] - qx, sheep[ell, 1] - qy
-            if not _reference_gap(ax, ay, bx, by) > theta:
-                visible = False
-                break
-        if visible:
+        if hidden == 0:
             kept[j] = True
             kept_list[n_kept] = j
+            unit_x[n_kept], unit_y[n_kept] = jx, jy
             n_kept += 1
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _keep_distance(sheep, qx, qy, model, occluded, work):
     """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4)."""
-    _, seen, distance, _, _, _, _, _, kept = work
+    _, seen, distance, _, _, _, _, kept = work
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     reach2 = r_shepherd * r_shepherd * _REACH_MARGIN

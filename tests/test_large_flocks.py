@@ -1,0 +1,209 @@
+"""Large flocks: the neighbour grid and FAT-OCC's counted occlusion test against the
+NumPy reference, bit for bit (``assert_array_equal``, no tolerance).
+
+The grid is used from GRID_MIN_N sheep on; these cases cover N = 500 and 2,000 spread
+over the start disc, packed into the goal (every pair within r) and scattered so far
+apart that the grid must coarsen its cells, plus FAT-OCC's sets on bearings built to
+sit on and near the threshold.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shepherding import ALGORITHMS, Params, initial_state, step
+from shepherding.kernel import (
+    _reference_gap,
+    occlusion_visible,
+    shepherd_work,
+    simulate_fast,
+    step_fast_py,
+)
+from shepherding.kernel_grid import GRID_MIN_N, build_grid, grid_work, later_partners
+from shepherding.shepherds import visible_under_occlusion
+from shepherding.simulation import _simulate_reference
+
+PARAMS = Params()
+GOAL = np.asarray(PARAMS.goal)
+
+
+def _disc(rng, n, radius, centre=(0.0, 0.0)):
+    rho = radius * np.sqrt(rng.random(n))
+    angle = 2 * np.pi * rng.random(n)
+    return np.column_stack((rho * np.cos(angle), rho * np.sin(angle))) + np.asarray(centre)
+
+
+def _flock(kind: str, N: int, rng) -> np.ndarray:
+    """spread: the start disc; packed: inside the goal disc; scattered: over 20,000 units
+    (more cells than the grid allows, so it coarsens); clumps: tight groups far apart."""
+    if kind == "spread":
+        return _disc(rng, N, 80.0)
+    if kind == "packed":
+        return _disc(rng, N, PARAMS.goal_radius, centre=GOAL)
+    if kind == "scattered":
+        return _disc(rng, N, 20_000.0)
+    centres = _disc(rng, 8, 300.0)
+    return centres[rng.integers(0, 8, N)] + _disc(rng, N, 6.0)
+
+
+KINDS = ("spread", "packed", "scattered", "clumps")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("N", [GRID_MIN_N, 500, 2000])
+def test_grid_lists_every_neighbour_in_increasing_index(kind, N):
+    rng = np.random.default_rng(N)
+    sheep = _flock(kind, N, rng)
+    grid = grid_work(N)
+    build_grid(sheep, PARAMS.r, grid)
+    lists = grid[0][3]
+    distance = np.linalg.norm(sheep[None, :, :] - sheep[:, None, :], axis=-1)
+    for i in range(N):
+        first, stop = later_partners(i, grid)
+        candidates = lists[first:stop]
+        assert np.all(np.diff(candidates) > 0) and (len(candidates) == 0 or candidates[0] > i)
+        near = np.flatnonzero(distance[i] < PARAMS.r * 1.001)
+        assert set(near[near > i]) <= set(candidates.tolist()), i
+
+
+def test_a_position_that_is_not_finite_falls_back_to_one_cell():
+    sheep = _disc(np.random.default_rng(1), 300, 80.0)
+    sheep[7] = (np.inf, 0.0)
+    grid = grid_work(300)
+    build_grid(sheep, PARAMS.r, grid)
+    for i in (0, 150, 299):
+        first, stop = later_partners(i, grid)
+        np.testing.assert_array_equal(grid[0][3][first:stop], np.arange(i + 1, 300))
+
+
+def _state(kind: str, N: int, M: int, seed: int):
+    rng = np.random.default_rng(seed)
+    sheep = _flock(kind, N, rng)
+    shepherds = _disc(rng, M, 30.0, centre=sheep.mean(axis=0) + (-60.0, -50.0))
+    return sheep, shepherds, rng.normal(size=(N, 2))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_one_step_at_n_500_is_bit_identical(algorithm, kind):
+    sheep, shepherds, prev = _state(kind, 500, 10, 5)
+    expected = step(algorithm, sheep, shepherds, prev, PARAMS)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, PARAMS)
+    for a, e in zip(actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e)
+
+
+@pytest.mark.parametrize("algorithm, kind", [("proposed", "packed"), ("fat_occ", "spread")])
+def test_one_step_at_n_2000_is_bit_identical(algorithm, kind):
+    sheep, shepherds, prev = _state(kind, 2000, 10, 6)
+    expected = step(algorithm, sheep, shepherds, prev, PARAMS)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, PARAMS)
+    for a, e in zip(actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e)
+
+
+def _both(algorithm, sheep, shepherds, params):
+    ref = _simulate_reference(algorithm, sheep, shepherds, params, True, (), None)
+    fast = simulate_fast(algorithm, sheep, shepherds, params, record=True)
+    return ref, fast
+
+
+def _assert_same_trial(ref, fast):
+    assert (fast.success, fast.steps, fast.sheep_in_goal) == (
+        ref.success,
+        ref.steps,
+        ref.sheep_in_goal,
+    )
+    assert fast.path_length == ref.path_length
+    np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
+    np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
+
+
+@pytest.mark.parametrize("algorithm", ["proposed", "fat_occ"])
+def test_the_first_15_steps_of_an_n_500_trial_are_bit_identical(algorithm):
+    params = Params(N=500, max_steps=15)
+    sheep, shepherds = initial_state("bottom_left", 10, 0, params)
+    _assert_same_trial(*_both(algorithm, sheep, shepherds, params))
+
+
+@pytest.mark.parametrize("N, max_steps", [(500, 3000), (2000, 2)])
+def test_a_flock_packed_at_the_goal_is_bit_identical(N, max_steps):
+    """Whole at N = 500 (it ends when every sheep is in), the first steps at 2,000."""
+    rng = np.random.default_rng(N)
+    sheep = _disc(rng, N, PARAMS.goal_radius + 4.0, centre=GOAL)
+    shepherds = _disc(rng, 5, 10.0, centre=GOAL - 40.0)
+    params = Params(N=N, max_steps=max_steps)
+    ref, fast = _both("proposed", sheep, shepherds, params)
+    _assert_same_trial(ref, fast)
+    if N == 500:
+        assert ref.success and ref.steps < 100  # a whole trial, and an affordable one
+
+
+def _occlusion_kernel(offsets, theta):
+    """The kernel's N'_k,occ for a shepherd at the origin seeing sheep at ``offsets``."""
+    N = len(offsets)
+    work = shepherd_work(N)
+    distance = np.linalg.norm(offsets, axis=-1)
+    seen = np.flatnonzero((distance > 0) & (distance < PARAMS.r_shepherd))
+    work[1][: len(seen)] = seen
+    work[2][:] = distance
+    occlusion_visible(offsets, 0.0, 0.0, len(seen), theta, work)
+    kept = np.zeros(N, bool)
+    kept[seen] = work[7][seen]
+    return kept, (distance > 0) & (distance < PARAMS.r_shepherd)
+
+
+def _pairwise_rule(offsets, seen, theta):
+    """The kernel's rule before the counted test, in Python: nearest first (stable), each
+    against every kept one, dot < cos(theta) outside a 1e-9 band, the reference's atan2
+    form inside it and for theta >= pi."""
+    distance = np.linalg.norm(offsets, axis=-1)
+    unit = offsets / np.where(distance > 0, distance, 1.0)[:, None]
+    kept = np.zeros(len(offsets), bool)
+    for j in np.flatnonzero(seen)[np.argsort(distance[seen], kind="stable")]:
+        visible = True
+        for ell in np.flatnonzero(kept):
+            dot = unit[j, 0] * unit[ell, 0] + unit[j, 1] * unit[ell, 1]
+            if theta < math.pi and dot < math.cos(theta) - 1e-9:
+                continue
+            if theta < math.pi and dot > math.cos(theta) + 1e-9:
+                visible = False
+                break
+            if not _reference_gap.py_func(*offsets[j], *offsets[ell]) > theta:
+                visible = False
+                break
+        kept[j] = visible
+    return kept
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.05, 0.3, np.pi - 1e-12, 4.0])
+def test_occlusion_sets_equal_the_reference(theta):
+    """Random sets and sets with tied bearings and distances: the reference's sets."""
+    rng = np.random.default_rng(7)
+    for trial in range(30):
+        n = int(rng.integers(1, 200))
+        offsets = _disc(rng, n, 60.0, centre=(30.0, 0.0))
+        if trial % 3 == 1:  # repeated bearings and distances (ties)
+            offsets = np.repeat(offsets[: n // 3 + 1], 3, axis=0)[:n]
+            offsets = offsets * rng.choice([1.0, 2.0], (n, 1))
+        kept, seen = _occlusion_kernel(offsets, theta)
+        np.testing.assert_array_equal(kept, visible_under_occlusion(offsets, seen, theta))
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.05, 0.3, 4.0])
+def test_occlusion_on_the_threshold_follows_the_pairwise_rule(theta):
+    """Bearings exactly theta apart and a hair either side, where the reference's
+    NumPy atan2 and the kernel's libm atan2 may round apart (the documented FAT-OCC
+    exception, in main's kernel too): the counted test decides exactly as the pairwise
+    one it replaced."""
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        n = int(rng.integers(1, 150))
+        angles = theta * np.arange(n) + rng.choice([-1e-13, 0.0, 1e-13], n)
+        radius = 40 * (1 + rng.random(n))
+        offsets = radius[:, None] * np.column_stack((np.cos(angles), np.sin(angles)))
+        kept, seen = _occlusion_kernel(offsets, theta)
+        np.testing.assert_array_equal(kept, _pairwise_rule(offsets, seen, theta))
