@@ -51,22 +51,24 @@ def grid_work(N):
 @njit(cache=True, error_model="numpy")
 def build_grid(sheep, r, grid):
     """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if a position
-    is not finite: then every sheep is every sheep's candidate)."""
+    is not finite or r <= 0: then every sheep is every sheep's candidate)."""
     cell_of, own_slot, start, lists, count = grid[0]
     N = sheep.shape[0]
     x0, y0 = math.inf, math.inf
     x1, y1 = -math.inf, -math.inf
+    finite = r > 0.0
     for i in range(N):
         x, y = sheep[i, 0], sheep[i, 1]
+        finite = finite and math.isfinite(x) and math.isfinite(y)
         x0, x1 = min(x0, x), max(x1, x)
         y0, y1 = min(y0, y), max(y1, y)
     columns, rows, side = 1, 1, math.inf
-    if math.isfinite(x1 - x0) and math.isfinite(y1 - y0):
+    if finite and math.isfinite(x1 - x0) and math.isfinite(y1 - y0):
         side = r * CELL_MARGIN
-        columns, rows = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
-        while columns * rows > count.shape[0]:
+        # In floats, so a huge extent cannot overflow the integer cell counts.
+        while ((x1 - x0) / side + 1.0) * ((y1 - y0) / side + 1.0) > count.shape[0]:
             side *= 2.0
-            columns, rows = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
+        columns, rows = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
     cells = columns * rows
     for c in range(cells):
         count[c] = 0

@@ -69,14 +69,24 @@ def test_grid_lists_every_neighbour_in_increasing_index(kind, N):
         assert set(near[near > i]) <= set(candidates.tolist()), i
 
 
-def test_a_position_that_is_not_finite_falls_back_to_one_cell():
+@pytest.mark.parametrize("far", [np.inf, np.nan, 1e300])
+def test_a_sheep_far_away_or_not_finite_hides_no_neighbour(far):
+    """1e300 away: the cells coarsen (their count is capped, in floats, without an
+    integer overflow); not finite: one cell, every j > i a candidate."""
     sheep = _disc(np.random.default_rng(1), 300, 80.0)
-    sheep[7] = (np.inf, 0.0)
+    sheep[7] = (far, 0.0)
     grid = grid_work(300)
     build_grid(sheep, PARAMS.r, grid)
-    for i in (0, 150, 299):
+    with np.errstate(invalid="ignore", over="ignore"):
+        distance = np.linalg.norm(sheep[None, :, :] - sheep[:, None, :], axis=-1)
+    for i in range(300):
         first, stop = later_partners(i, grid)
-        np.testing.assert_array_equal(grid[0][3][first:stop], np.arange(i + 1, 300))
+        candidates = grid[0][3][first:stop]
+        if not np.isfinite(far):
+            np.testing.assert_array_equal(candidates, np.arange(i + 1, 300))
+        near = np.flatnonzero(distance[i] < PARAMS.r)
+        assert np.all(np.diff(candidates) > 0)
+        assert set(near[near > i]) <= set(candidates.tolist()), i
 
 
 def _state(kind: str, N: int, M: int, seed: int):
