@@ -179,9 +179,11 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     """u_i(t) = c1 u_i1 + c2 u_i2 + c3 u_i3 + c4 u_i4 (Section 2, Eq. 1) into move [N, 2].
 
     sheep [N, 2], shepherds [M, 2] of which the sheep see only those ``present`` [M],
-    prev_move [N, 2] = u(t-1). The sheep-sheep sums are
-    :func:`shepherding.kernel_grid.sheep_pair_sums` (in the reference's order, from a
-    neighbour grid at large N). work: from sheep_work(N).
+    prev_move [N, 2] = u(t-1). Each pair of sheep is visited once (i < j); its terms
+    reach sheep i and j in increasing partner index, the reference's order, and
+    psi(-x) = -psi(x) exactly. Below GRID_MIN_N sheep every j > i is tried; from there
+    :func:`shepherding.kernel_grid.grid_pair_sums` takes the candidates from a grid.
+    work: from sheep_work(N).
     """
     heading, sep, ali, coh, rep, count, rep_count, grid = work
     N, M = sheep.shape[0], shepherds.shape[0]

@@ -8,7 +8,7 @@ are visited in index order, no sorting), and :func:`build_grid` notes where each
 sits in its own cell's list. The candidates j > i for sheep i are then the rest of that
 list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
 adds every neighbour term in the reference's order, increasing partner index, and
-stays bit-equal to it. Below GRID_MIN_N sheep every j > i is a candidate (no grid).
+stays bit-equal to it. Below GRID_MIN_N sheep the kernel keeps its all-pairs loop.
 Compiled with ``cache=True``, no fastmath, no threads.
 """
 
@@ -19,7 +19,8 @@ import math
 import numpy as np
 from numba import njit
 
-# From this many sheep on the kernel uses cells of side r (measured: benchmarks/kernel.py).
+# From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10):
+# a wash at N = 50, 1.15x quicker at N = 100, 1.3x at N = 200.
 GRID_MIN_N = 100
 # The cells are a little wider than r, so rounding in the cell index can never put two
 # sheep closer than r into cells two apart (the index errors are ~1e-12 cells at most).
@@ -31,7 +32,7 @@ CELLS_PER_SHEEP = 2
 
 @njit(cache=True)
 def grid_work(N):
-    """Scratch for :func:`sheep_pair_sums`, reused between steps: the grid (cell of each
+    """Scratch for :func:`grid_pair_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists [9 N], sheep per cell [cells]) and
     one sheep's near partners (index; offset x, y, then phi(offset) x, y; squared
