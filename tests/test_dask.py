@@ -141,8 +141,12 @@ def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
     assert len(table(tmp_path)) == 36
 
 
+# Long enough that the store's first flush (2 s after the first result) comes mid-sweep.
+LONG = ["algo=fat", "M=1", "n_seeds=30", "sheep.N=200", "world.max_steps=1500"]  # 90 trials
+
+
 def sweep_until_stored(address: str, results: Path, n: int) -> subprocess.Popen:
-    args = [*HEAVY, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
+    args = [*LONG, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -184,5 +188,5 @@ def test_lost_scheduler_or_workers_end_in_one_line_and_rerun_completes(cluster, 
         f"error: dask scheduler {address} {what}; {n} trials stored, rerun to continue"
     )
     assert took < 5 + 10  # executor.timeout, plus a heartbeat and the exit
-    resumed = run_cli(tmp_path, *HEAVY, "executor=dask")  # a fresh local cluster
-    assert ran_counts(resumed.stdout) == [36 - n] and len(table(tmp_path)) == 36
+    resumed = run_cli(tmp_path, *LONG, "executor=dask")  # a fresh local cluster
+    assert ran_counts(resumed.stdout) == [90 - n] and len(table(tmp_path)) == 90

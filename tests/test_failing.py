@@ -46,7 +46,7 @@ def errors(stderr: str) -> list[str]:
 
 
 def stored(results: Path) -> int:
-    return len(list(store.trials_root(results).rglob("*.parquet")))
+    return store.count_trials(results)
 
 
 def leftovers(results: Path) -> list[Path]:
@@ -78,8 +78,8 @@ def wait_gone(pgid: int, timeout: float = 5.0) -> list[str]:
 
 
 def test_disk_full_stops_at_the_first_failed_write_in_one_line(tmp_path):
-    """A real full disk: a 256 KiB tmpfs holds about 30 of the sweep's 120 trial files."""
-    with tmpfs(tmp_path / "disk", "256k") as disk:
+    """A real full disk: a 64 KiB tmpfs holds a few of the store's segment files, not all."""
+    with tmpfs(tmp_path / "disk", "64k") as disk:
         if disk is None:
             pytest.skip("mount -t tmpfs refused (not root?): see the injected test below")
         results = disk / "results"
@@ -105,20 +105,20 @@ def test_disk_full_stops_at_the_first_failed_write_in_one_line(tmp_path):
 INJECT = """
 import errno, runpy, sys
 from pipeline import store
-real, calls = store.write_trial, []
-def failing(results_dir, row):
-    calls.append(row)
+real, calls = store.write_rows, []
+def failing(results_dir, rows, *args):
+    calls.append(rows)
     if len(calls) == 3:
         raise OSError(errno.ENOSPC, "No space left on device")
-    return real(results_dir, row)
-store.write_trial = failing
+    return real(results_dir, rows, *args)
+store.write_rows = failing
 sys.argv = ["pipeline.run", *sys.argv[1:]]
 runpy.run_module("pipeline.run", run_name="__main__")
 """
 
 
 def test_injected_write_failure_gives_the_same_line(tmp_path):
-    """The same path without a mount: the sweep's third trial write fails with ENOSPC."""
+    """The same path without a mount: the store's third segment write fails with ENOSPC."""
     args = ["algo=fat", "M=1", "n_seeds=2", "world.max_steps=20", "executor.n_jobs=1"]
     proc = subprocess.run(
         [sys.executable, "-c", INJECT, *args, f"results_dir={tmp_path}"],
@@ -128,11 +128,12 @@ def test_injected_write_failure_gives_the_same_line(tmp_path):
         env={**os.environ, "XDG_CACHE_HOME": str(tmp_path / "c")},
     )
     assert proc.returncode == 1
+    n = stored(tmp_path)  # the two segments written before (how many rows each: timing)
+    assert 0 < n < 6 and leftovers(tmp_path) == []
     assert errors(proc.stderr) == [
         f"error: cannot write {store.trials_root(tmp_path)}: no space left on device; "
-        "2 trials stored, rerun to continue"
+        f"{n} trials stored, rerun to continue"
     ]
-    assert stored(tmp_path) == 2 and leftovers(tmp_path) == []
 
 
 # --------------------------------------------------------------------------- read-only
@@ -302,7 +303,7 @@ def test_hydra_records_stay_out_of_the_store(tmp_path):
     args = ["algo=fat", "M=1", "pattern=top_right", "n_seeds=1", "world.max_steps=20"]
     code, _, err = finish(cli(*args, "results_dir=r", cwd=tmp_path))
     assert code == 0, err
-    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["cache", "trials"]
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["trials"]
     assert list((tmp_path / "cache" / "shepherding" / "hydra" / "run").iterdir())
 
 

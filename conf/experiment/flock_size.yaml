@@ -6,6 +6,9 @@
 # uses a neighbour grid from N = 100 on; a flock packed into the goal is still ~N^2 / 2
 # pairs within r, so N = 1,000 costs ~2 ms a step (benchmarks/kernel.py).
 n_seeds: 100
+# Above the default budget.trial_steps (N = 500 and 1,000 weigh (N + M)^2 a step): the
+# preset says yes for you; N = 1,000 alone is most of its cost.
+confirm: true
 hydra:
   sweeper:
     params:

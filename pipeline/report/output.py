@@ -57,7 +57,13 @@ class ReportOutput:
         fig.savefig(self.path(name), **savefig)
 
     def copy(self, source, name: str) -> None:
-        shutil.copyfile(source, self.path(name))
+        """``source`` as ``name``: a hard link where it can be (same bytes, same mtime,
+        no copy), else a copy keeping its times."""
+        target = self.path(name)
+        try:
+            os.link(source, target)
+        except OSError:
+            shutil.copy2(source, target)
 
 
 @contextlib.contextmanager
