@@ -104,10 +104,14 @@ def _as_completed(client, futures, timeout: float) -> Iterator[list[dict]]:
                 done, pending = wait(pending, timeout=HEARTBEAT_S, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 done = set()
-            batches = []
+            batches, stuck = [], False
             for future in done:
-                rows = _result(future)
+                # One fetch that times out (its worker died) is enough for this round: the
+                # rest wait for the next, so the health check below runs every ~2 s even
+                # when many finished batches were held by lost workers.
+                rows = None if stuck else _result(future)
                 if rows is None:
+                    stuck = True
                     pending.add(future)
                 else:
                     batches.append(rows)

@@ -83,7 +83,9 @@ def test_damaged_file_is_reported_and_recomputed(sweep):
     assert store.scan_partition(sweep, victim.parent).damaged == []
 
 
-HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
+# 120 trials: long enough that the store's first flush (2 s after the first result) comes
+# well before the end, so a kill after it lands mid-sweep.
+HEAVY = ["algo=fat", "M=1", "n_seeds=40", "sheep.N=200", "world.max_steps=1500"]
 
 
 def test_kill_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
@@ -102,9 +104,9 @@ def test_kill_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     partial = store.count_trials(killed)
-    assert 3 <= partial < 36
+    assert 3 <= partial < 120
     resumed = run_cli(killed, *HEAVY)
-    assert ran_counts(resumed.stdout) == [36 - partial]
+    assert ran_counts(resumed.stdout) == [120 - partial]
     run_cli(clean, *HEAVY)
     pd.testing.assert_frame_equal(table(killed)[RESULT_COLUMNS], table(clean)[RESULT_COLUMNS])
 
