@@ -222,18 +222,12 @@ def move_aside(results_dir, path: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    results_dir = Path("results")
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if key != "results_dir" or not sep or not value:
-            print(f"error: {arg!r} is not allowed: use results_dir=<folder>", file=sys.stderr)
-            return 2
-        results_dir = Path(value)
+    try:
+        results_dir = store.store_argument(sys.argv[1:] if argv is None else argv)
+    except store.StoreArgumentError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return err.code
     root = store.trials_root(results_dir)
-    if not root.is_dir():
-        print(f"error: no trial store at {root} (no such folder)", file=sys.stderr)
-        return 1
     start = time.perf_counter()
     try:
         done = compact_store(results_dir, progress=True)

@@ -92,6 +92,30 @@ def partition_dir(results_dir, algo: str, pattern: str, M: int) -> Path:
     return trials_root(results_dir) / f"algo={algo}" / f"pattern={pattern}" / f"M={M}"
 
 
+class StoreArgumentError(Exception):
+    """A bad command line of a store tool (compact, verify): the message and exit code."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+def store_argument(argv: list[str]) -> Path:
+    """The ``results_dir=<folder>`` (default ``results``) of a store tool's command line,
+    whose trial store must exist; else StoreArgumentError (exit 2: bad argument, 1: no
+    store)."""
+    results_dir = Path("results")
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if key != "results_dir" or not sep or not value:
+            raise StoreArgumentError(f"{arg!r} is not allowed: use results_dir=<folder>", 2)
+        results_dir = Path(value)
+    root = trials_root(results_dir)
+    if not root.is_dir():
+        raise StoreArgumentError(f"no trial store at {root} (no such folder)", 1)
+    return results_dir
+
+
 def partitions(results_dir) -> list[Path]:
     """Every trial folder algo=*/pattern=*/M=* under the store."""
     return sorted(p for p in trials_root(results_dir).glob("algo=*/pattern=*/M=*") if p.is_dir())
