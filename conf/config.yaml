@@ -9,9 +9,16 @@ defaults:
   - world: paper
   - replication: fixed
   - _self_
+  - reading: paper
 
 M: 5
 n_seeds: 100
+# FAT's and FAT-OCC's target (only they read these; conf/reading/ has the harness's): aim
+# target_offset behind the chosen sheep, chosen among the sheep in range (in_range, Eq. 3)
+# or among all sheep (all).
+algo:
+  target_offset: 0.0
+  target_scope: in_range
 # Robustness studies (ours; the paper's model at these values): faults.count shepherds,
 # drawn from the seed, fail at step faults.step (freeze: stand still but still repel and
 # are seen; remove: leave the world). only_below_M: a sweep's jobs with count >= M are

@@ -35,8 +35,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from shepherding import ALGORITHMS, PATTERNS, Params, SimulationResult, simulate
+from shepherding import ALGORITHMS, Params, SimulationResult, simulate
 from shepherding.drawing import TrialScene, outcome_text
+from shepherding.placement import PLACEMENTS
 
 SECONDS = 10.0
 FPS = 20
@@ -151,7 +152,7 @@ def parse_args(argv: list[str]) -> dict:
         if key not in values:
             raise AnimateError(f"{key}= is missing: name the trial by algo, M, pattern and seed")
     _choice("algo", values["algo"], ALGORITHMS)
-    _choice("pattern", values["pattern"], PATTERNS)
+    _choice("pattern", values["pattern"], tuple(PLACEMENTS))
     _choice("check", values.setdefault("check", "auto"), CHECKS)
     _choice("format", values.setdefault("format", "gif"), ("gif",), " (MP4: see --help)")
     for key, low in (("M", 1), ("seed", 0), ("fps", 1), ("every", 1)):

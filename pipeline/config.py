@@ -20,7 +20,8 @@ from pipeline import budget, sensitivity
 from pipeline.trial_rows import TrialSpec
 from shepherding import Params
 from shepherding.algorithms import plugin
-from shepherding.choices import PATTERNS, check_fault_count, check_trial
+from shepherding.choices import check_fault_count, check_trial
+from shepherding.placement import PLACEMENTS
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 GROUPS = (
@@ -34,8 +35,11 @@ GROUPS = (
     "sensitivity",
     "study",
     "replication",
+    "reading",
 )
 PARAM_GROUPS = ("sheep", "shepherd", "world")
+# The Params fields set in the algo group (config.yaml gives the two FAT options' defaults).
+ALGO_PARAMS = ("alpha", "target_offset", "target_scope")
 TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force", "confirm")
 PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
 # The robustness settings (config key -> Params field) and the sweep switch beside them.
@@ -54,13 +58,14 @@ def group_options(group: str) -> list[str]:
 
 
 def params_from_cfg(cfg) -> Params:
-    """Params from the model groups (sheep, shepherd, world) and algo.alpha."""
+    """Params from the model groups (sheep, shepherd, world) and ALGO_PARAMS."""
     values = {}
     for group in PARAM_GROUPS:
         for name, value in OmegaConf.to_container(cfg[group]).items():
             _check_param_name(group, name)
             values[name] = tuple(value) if isinstance(value, list) else value
-    values["alpha"] = cfg.algo.alpha
+    for name in ALGO_PARAMS:
+        values[name] = cfg.algo[name]
     for key, field in ROBUSTNESS.items():
         values[field] = OmegaConf.select(cfg, key)
     return _named(Params, **values)
@@ -243,7 +248,7 @@ def _check_value(key: str, value) -> None:
         elif group not in TOP_LEVEL:
             allowed = ", ".join(TOP_LEVEL + GROUPS)
             raise ValueError(f"{key!r} is not a setting: use one of {allowed}")
-    elif group in PARAM_GROUPS or key == "algo.alpha":
+    elif group in PARAM_GROUPS or (group == "algo" and name in ALGO_PARAMS):
         _check_param_name(group, name)
         Params(**{name: tuple(value) if isinstance(value, list) else value})
     elif key in ROBUSTNESS:
@@ -324,7 +329,7 @@ def _check_patterns(names) -> None:
     if not isinstance(names, list | tuple) or not names:
         raise ValueError(
             f"pattern.names={names!r} is not allowed: need a list of one or more of "
-            + ", ".join(PATTERNS)
+            + ", ".join(PLACEMENTS)
         )
     names = list(names)
     for pattern in names:
@@ -399,7 +404,7 @@ def _check_results_dir(value) -> None:
 def _group_keys(group: str) -> tuple[str, ...]:
     """The parameter names a model group has (read once per process, not per value)."""
     if group not in PARAM_GROUPS:
-        return ("alpha",)
+        return ALGO_PARAMS
     return tuple(OmegaConf.load(CONF_DIR / group / "paper.yaml").keys())
 
 

@@ -13,6 +13,7 @@ import time
 
 from shepherding import MODEL_VERSION, Params, simulate
 from shepherding.algorithms import lookup
+from shepherding.placement import canonical
 from shepherding.results import metric_values
 
 
@@ -22,7 +23,8 @@ class TrialSpec:
 
     ``params`` is kept as the algorithm reads it (:meth:`shepherding.Algorithm.canonical`:
     fields it does not read at one fixed value), so ``algo=fat algo.alpha=1`` and
-    ``algo.alpha=0`` are one trial, stored with the alpha FAT uses (0)."""
+    ``algo.alpha=0`` are one trial, stored with the alpha FAT uses (0); likewise the ring
+    fields for a placement that is not a ring (:func:`shepherding.placement.canonical`)."""
 
     algo: str
     pattern: str
@@ -31,7 +33,8 @@ class TrialSpec:
     params: Params
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "params", lookup(self.algo).canonical(self.params))
+        params = canonical(self.pattern, lookup(self.algo).canonical(self.params))
+        object.__setattr__(self, "params", params)
 
     @property
     def key(self) -> str:

@@ -29,7 +29,14 @@ TARGET_RULES = ("scored", "ots_printed", "ots_behind", "plugin")
 # The Params fields only some algorithms read, and the value a trial of an algorithm that
 # does not read one is named and stored with (alpha 0: what the baselines' configs have
 # always stored; the others: the paper's values).
-UNREAD_VALUES = {"alpha": 0.0, "theta": 0.05, "ots_radius": 25.0, "ots_offset": 4.0}
+UNREAD_VALUES = {
+    "alpha": 0.0,
+    "theta": 0.05,
+    "ots_radius": 25.0,
+    "ots_offset": 4.0,
+    "target_offset": 0.0,
+    "target_scope": "in_range",
+}
 PLUGIN_PATTERN = re.compile(r"^([A-Za-z_][\w.]*):([A-Za-z_]\w*)@([\w.+-]+)$")
 
 
@@ -67,7 +74,15 @@ class Algorithm:
         fields = {"alpha"} if self.target == "scored" and self.weighted else set()
         fields |= {"theta"} if self.occluded_repulsion else set()
         fields |= {"ots_radius", "ots_offset"} if self.target.startswith("ots") else set()
+        fields |= {"target_offset", "target_scope"} if self.farthest else set()
         return frozenset(fields)
+
+    @property
+    def farthest(self) -> bool:
+        """Whether it aims at the sheep farthest from the goal (FAT, FAT-OCC: the scored rule
+        without weight), whose target_offset and target_scope it then reads (the first
+        author's harness aims 2 behind the farthest of all sheep)."""
+        return self.target == "scored" and not self.weighted
 
     @property
     def backends(self) -> tuple[str, ...]:

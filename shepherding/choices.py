@@ -6,8 +6,11 @@ from __future__ import annotations
 import numbers
 
 from shepherding.algorithms import lookup
+from shepherding.placement import PLACEMENTS, placement
 
-PATTERNS = ("bottom_left", "top_right", "surrounding")
+# The paper's three placements (Section 4.1), in the report's order; every pattern a trial
+# may use is a row of shepherding.placement.PLACEMENTS.
+PATTERNS = tuple(name for name, row in PLACEMENTS.items() if row.paper)
 
 
 def check_trial(*, algorithm=None, pattern=None, M=None, seed=None, params=None) -> None:
@@ -17,8 +20,8 @@ def check_trial(*, algorithm=None, pattern=None, M=None, seed=None, params=None)
     :class:`shepherding.algorithms.Algorithm`."""
     if algorithm is not None:
         lookup(algorithm)
-    if pattern is not None and pattern not in PATTERNS:
-        raise ValueError(f"pattern={pattern!r} is not known: use one of {', '.join(PATTERNS)}")
+    if pattern is not None:
+        placement(pattern)
     if M is not None and not (_whole(M) and M >= 1):
         raise ValueError(f"M={M!r} is not allowed: need a whole number of shepherds >= 1")
     if seed is not None and not (_whole(seed) and seed >= 0):

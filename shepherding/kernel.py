@@ -31,7 +31,7 @@ from numba import njit
 from shepherding.algorithms import TARGET_RULES, lookup
 from shepherding.choices import check_trial
 from shepherding.kernel_grid import GRID_MIN_N, grid_pair_sums, grid_work
-from shepherding.params import Params
+from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
 
 # The model array pack_model makes: one slot per name, a Params field each (the goal
@@ -56,6 +56,9 @@ MODEL_FIELDS = (
     "ots_radius",
     "ots_offset",
     "alignment_sign",
+    "update",
+    "target_offset",
+    "target_scope",
 )
 # N is the sheep array's length; max_steps the loop's bound; the rest place the agents
 # (:mod:`shepherding.placement`) or become masks and noise blocks before the kernel runs.
@@ -70,7 +73,13 @@ PYTHON_ONLY = (
     "fault_step",
     "fault_mode",
     "noise_sigma",
+    "ring_base_x",
+    "ring_base_y",
+    "ring_inner",
+    "ring_outer",
 )
+# The text fields, packed as the position of their value in the tuple of allowed ones.
+CODED = {"update": UPDATES, "target_scope": TARGET_SCOPES}
 _slot = MODEL_FIELDS.index
 C1, C2, C3, C4, R = _slot("c1"), _slot("c2"), _slot("c3"), _slot("c4"), _slot("r")
 GOAL_X, GOAL_Y, GOAL_RADIUS = _slot("goal_x"), _slot("goal_y"), _slot("goal_radius")
@@ -97,6 +106,7 @@ def pack_model(params: Params) -> np.ndarray:
     """The model array [len(MODEL_FIELDS)] the kernel reads, from ``params``."""
     values = params.as_dict()
     values["goal_x"], values["goal_y"] = values.pop("goal")
+    values |= {name: allowed.index(values[name]) for name, allowed in CODED.items()}
     return np.array([values[name] for name in MODEL_FIELDS], dtype=np.float64)
 
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 MODEL_VERSION = 1
 
 FAULT_MODES = ("freeze", "remove")
+UPDATES = ("synchronous", "sequential")
+TARGET_SCOPES = ("in_range", "all")
 # The extension fields and the values at which they change nothing (the paper's model).
 # A trial's identity leaves them out at these values, so plain trials keep their keys.
 EXTENSION_DEFAULTS = {
@@ -24,7 +26,16 @@ EXTENSION_DEFAULTS = {
     "fault_step": 100,
     "fault_mode": "freeze",
     "noise_sigma": 0.0,
+    "update": "synchronous",
+    "target_offset": 0.0,
+    "target_scope": "in_range",
+    "ring_base_x": -50.0,
+    "ring_base_y": -50.0,
+    "ring_inner": 40.0,
+    "ring_outer": 60.0,
 }
+# The text fields and the values they may take.
+CHOICES = {"fault_mode": FAULT_MODES, "update": UPDATES, "target_scope": TARGET_SCOPES}
 
 
 @dataclass(frozen=True)
@@ -50,6 +61,16 @@ class Params:
     equal trials have equal Params. ``noise_sigma``: standard deviation, per coordinate,
     of the Gaussian error in every position a shepherd observes (0: exact sensing). A
     fault_count above M is refused where M is known (:func:`shepherding.choices.check_trial`).
+
+    Readings (issue 17: the first author's public harness, github.com/argyili/
+    shepherding-public, answers some of the paper's silences differently): ``update``
+    "synchronous" (the paper's equations: every agent moves from the state at t) or
+    "sequential" (the harness: sheep, then shepherds, move one at a time in index order,
+    each from the world as it stands at its turn); FAT and FAT-OCC aim ``target_offset``
+    behind the chosen sheep, at p + offset phi(p - x_g) (harness: 2), choosing it among the
+    sheep in range (``target_scope`` "in_range", Eq. 3) or among "all" sheep (harness).
+    The ring placements (:mod:`shepherding.placement`) start the shepherds on a hollow ring
+    of radii ``ring_inner`` .. ``ring_outer`` around (``ring_base_x``, ``ring_base_y``).
     """
 
     N: int = 50
@@ -80,14 +101,22 @@ class Params:
     fault_step: int = 100
     fault_mode: str = "freeze"
     noise_sigma: float = 0.0
+    update: str = "synchronous"
+    target_offset: float = 0.0
+    target_scope: str = "in_range"
+    ring_base_x: float = -50.0
+    ring_base_y: float = -50.0
+    ring_inner: float = 40.0
+    ring_outer: float = 60.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             object.__setattr__(self, f.name, _coerce(f.name, getattr(self, f.name), f.type))
-        if self.fault_mode not in FAULT_MODES:
-            raise ValueError(
-                f"fault_mode={self.fault_mode!r} is not known: use one of {', '.join(FAULT_MODES)}"
-            )
+        for name, allowed in CHOICES.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(
+                    f"{name}={getattr(self, name)!r} is not known: use one of {', '.join(allowed)}"
+                )
         for name in ("fault_count", "fault_step"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be >= 0")
@@ -123,10 +152,17 @@ class Params:
             "placement_distance",
             "placement_spread",
             "ring_jitter",
+            "target_offset",
+            "ring_inner",
         )
         for name in nonnegative:
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be >= 0")
+        if self.ring_outer < self.ring_inner:
+            raise ValueError(
+                f"ring_outer={self.ring_outer} is not allowed: "
+                f"must be >= ring_inner={self.ring_inner}"
+            )
 
     def replace(self, **changes) -> Params:
         """A copy with some fields changed (validated like a new one)."""

@@ -18,7 +18,7 @@ from pipeline.config import CONF_DIR
 from pipeline.trial_rows import TrialSpec
 from shepherding import ALGORITHMS, Params, initial_state, simulate, step
 from shepherding.algorithms import BUILT_IN, UNREAD_VALUES, Algorithm, lookup, style
-from shepherding.kernel import MODEL_FIELDS, PYTHON_ONLY, pack_model, step_fast_py
+from shepherding.kernel import CODED, MODEL_FIELDS, PYTHON_ONLY, pack_model, step_fast_py
 from tests.cli import SMALL, ran_counts, run_cli, table
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -28,8 +28,8 @@ def test_each_algorithm_reads_what_the_paper_says():
     reads = {name: set(row.reads) for name, row in BUILT_IN.items()}
     assert reads == {
         "proposed": {"alpha"},
-        "fat": set(),
-        "fat_occ": {"theta"},
+        "fat": {"target_offset", "target_scope"},  # the harness's readings (issue 17)
+        "fat_occ": {"theta", "target_offset", "target_scope"},
         "ots": {"ots_radius", "ots_offset"},
         "ots_strombom": {"ots_radius", "ots_offset"},
     }
@@ -113,6 +113,8 @@ def test_every_numeric_param_is_packed_or_declared_python_only():
 def _nudged(name: str) -> Params:
     if name == "alignment_sign":
         return Params(alignment_sign=1)
+    if name in CODED:  # a text field: its other value
+        return Params(**{name: CODED[name][1]})
     if name.startswith("goal_"):
         x, y = Params().goal
         return Params(goal=(x + 7.5, y) if name == "goal_x" else (x, y - 6.25))

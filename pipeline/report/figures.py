@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from shepherding import PATTERNS
+from shepherding import PATTERNS, placement
 from shepherding.algorithms import order, style
 from shepherding.drawing import legend_handles, plot_trial
 
@@ -35,7 +35,7 @@ class _ByAlgorithm(dict):
 
 LABELS, COLOURS, MARKERS = _ByAlgorithm("label"), _ByAlgorithm("colour"), _ByAlgorithm("marker")
 LINESTYLES = _ByAlgorithm("dashed", lambda dashed: (0, (5, 2.5)) if dashed else "-")
-PLACEMENTS = {"bottom_left": "bottom-left", "top_right": "top-right", "surrounding": "surrounding"}
+PLACEMENTS = {name: row.label for name, row in placement.PLACEMENTS.items()}
 METRICS = (  # (column, band columns, panel title, axis label)
     ("success_rate", "success", "success rate", "success rate (fraction of trials)"),
     ("steps_mean", "steps", "completion time", "completion time (steps)"),

@@ -44,7 +44,7 @@ def at_setting(table: pd.DataFrame, setting: dict, free: tuple[str, ...] = ()) -
         if column in free or (isinstance(column, tuple) and column[0] in free):
             continue
         if isinstance(column, tuple):
-            keep &= (table["algo"] != column[1]) | (table["alpha"] == value)
+            keep &= (table["algo"] != column[1]) | (table[column[0]] == value)
         elif column in table:
             keep &= table[column] == value
     return table[keep]

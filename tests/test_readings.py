@@ -1,0 +1,228 @@
+"""Issue 17's readings: the first author's harness's choices as config options (sequential
+updates, FAT's target offset and scope, the ring placements), their keys, and the preset.
+
+Every option's default is the paper's reading, so every existing key is unchanged
+(tests/test_keys.py, tests/test_golden.py); a non-default value names a new trial.
+"""
+
+from __future__ import annotations
+
+import math
+from unittest import mock
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from pipeline.config import CONF_DIR, preflight, trial_specs
+from pipeline.trial_rows import TrialSpec
+from shepherding import Params, initial_state
+from shepherding.params import EXTENSION_DEFAULTS
+from shepherding.placement import PLACEMENTS, RING_FIELDS, place_shepherds, turned
+
+READINGS = {
+    "update": "sequential",
+    "target_offset": 2.0,
+    "target_scope": "all",
+    "ring_base_x": -40.0,
+    "ring_base_y": -60.0,
+    "ring_inner": 30.0,
+    "ring_outer": 70.0,
+}
+
+
+def cfg(*overrides: str):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+# --- fields and keys ---------------------------------------------------------------------
+
+
+def test_the_defaults_are_the_paper_reading_and_leave_keys_alone():
+    assert {name: EXTENSION_DEFAULTS[name] for name in READINGS} == {
+        "update": "synchronous",
+        "target_offset": 0.0,
+        "target_scope": "in_range",
+        "ring_base_x": -50.0,
+        "ring_base_y": -50.0,
+        "ring_inner": 40.0,
+        "ring_outer": 60.0,
+    }
+    assert not set(READINGS) & set(Params().identity())
+
+
+@pytest.mark.parametrize("name", ["update", "target_offset", "target_scope"])
+def test_a_model_option_off_its_default_names_a_new_fat_trial(name):
+    plain = TrialSpec("fat_occ", "bottom_left", 5, 0, Params())
+    other = TrialSpec("fat_occ", "bottom_left", 5, 0, Params(**{name: READINGS[name]}))
+    assert other.key != plain.key
+    assert other.params.identity()[name] == READINGS[name]
+
+
+def test_only_fat_and_fat_occ_read_the_target_options():
+    harness = Params(target_offset=2.0, target_scope="all")
+    for algo in ("proposed", "ots", "ots_strombom"):
+        spec = TrialSpec(algo, "top_right", 3, 1, harness)
+        assert spec.key == TrialSpec(algo, "top_right", 3, 1, Params()).key, algo
+        assert (spec.params.target_offset, spec.params.target_scope) == (0.0, "in_range")
+    for algo in ("fat", "fat_occ"):
+        assert TrialSpec(algo, "top_right", 3, 1, harness).key != (
+            TrialSpec(algo, "top_right", 3, 1, Params()).key
+        )
+
+
+def test_only_the_ring_placements_read_the_ring_fields():
+    moved = Params(**{n: READINGS[n] for n in RING_FIELDS})
+    for pattern in ("bottom_left", "top_right", "surrounding"):
+        spec = TrialSpec("proposed", pattern, 3, 1, moved)
+        assert spec.key == TrialSpec("proposed", pattern, 3, 1, Params()).key
+        assert spec.params == Params()
+    for pattern in ("ring_bottom_left", "ring_top_right"):
+        ring = TrialSpec("proposed", pattern, 3, 1, moved)
+        assert ring.key != TrialSpec("proposed", pattern, 3, 1, Params()).key
+        assert ring.params == moved
+
+
+@pytest.mark.parametrize(
+    "changes, text",
+    [
+        ({"update": "foo"}, "update='foo' is not known: use one of synchronous, sequential"),
+        ({"target_scope": "near"}, "target_scope='near' is not known: use one of in_range, all"),
+        ({"target_offset": -1.0}, "target_offset=-1.0 is not allowed: must be >= 0"),
+        ({"ring_inner": -1.0}, "ring_inner=-1.0 is not allowed: must be >= 0"),
+        ({"ring_outer": 30.0}, "ring_outer=30.0 is not allowed: must be >= ring_inner=40.0"),
+    ],
+)
+def test_bad_values_are_refused_in_one_line(changes, text):
+    with pytest.raises(ValueError) as caught:
+        Params(**changes)
+    assert str(caught.value) == text
+
+
+@pytest.mark.parametrize(
+    "override, text",
+    [
+        ("world.update=foo", "update='foo' is not known"),
+        ("algo.target_scope=near", "target_scope='near' is not known"),
+        ("algo.target_offset=-2", "target_offset=-2.0 is not allowed"),
+        ("world.ring_inner=-1", "ring_inner=-1.0 is not allowed"),
+        ("reading=nope", "reading='nope' is not known: use one of alignment, fat_offset"),
+        ("pattern.names=[ring_left]", "pattern='ring_left' is not known"),
+    ],
+)
+def test_the_command_line_refuses_bad_values_before_any_work(override, text):
+    with pytest.raises(ValueError, match=text):
+        preflight([override])
+
+
+def test_config_keys_reach_params():
+    (spec, *_) = trial_specs(
+        cfg(
+            "algo=fat",
+            "world.update=sequential",
+            "algo.target_offset=2",
+            "algo.target_scope=all",
+            "pattern=ring_top_right",
+            "world.ring_base_x=-40",
+            "world.ring_base_y=-60",
+            "world.ring_inner=30",
+            "world.ring_outer=70",
+            "n_seeds=1",
+        )
+    )
+    assert spec.pattern == "ring_top_right" and spec.params == Params(alpha=0.0, **READINGS)
+
+
+# --- the ring placements -------------------------------------------------------------------
+
+
+def test_the_harness_angle_rule_by_hand():
+    pi = math.pi
+    # bottom_left: an angle in (-pi/4, 3pi/4) is turned by -pi; the rest stay
+    angles = [-pi / 4, -pi / 4 + 1e-9, 0.0, pi / 2, 3 * pi / 4, pi, -pi / 2, -3 * pi / 4]
+    expected = [-pi / 4, -5 * pi / 4 + 1e-9, -pi, -pi / 2, 3 * pi / 4, pi, -pi / 2, -3 * pi / 4]
+    np.testing.assert_allclose(turned(angles, "bottom_left"), expected, rtol=0, atol=1e-15)
+    # top_right: one below -pi/4 or above 3pi/4 is turned by -pi; the rest stay
+    expected = [-pi / 4, -pi / 4 + 1e-9, 0.0, pi / 2, 3 * pi / 4, 0.0, -3 * pi / 2, -7 * pi / 4]
+    np.testing.assert_allclose(turned(angles, "top_right"), expected, rtol=0, atol=1e-15)
+
+
+class FixedDraws:
+    """A stand-in Generator whose random(n) returns the next given values."""
+
+    def __init__(self, *draws):
+        self.draws = [np.asarray(d, float) for d in draws]
+
+    def random(self, n):
+        out = self.draws.pop(0)
+        assert out.shape == (n,)
+        return out
+
+
+def test_ring_positions_from_fixed_draws_by_hand():
+    # radius sqrt(40^2 + (60^2 - 40^2) u): u = 0 -> 40, 1 -> 60 (the open end), 0.5 -> sqrt(2600);
+    # angle pi - 2 pi v: v = 0.5 -> 0, 0.25 -> pi/2, 0.75 -> -pi/2
+    rho, v = [0.0, 0.5, 0.999999], [0.5, 0.25, 0.75]
+    shepherds = place_shepherds("ring_bottom_left", 3, FixedDraws(rho, v), Params())
+    r2 = math.sqrt(2600.0)
+    r3 = math.sqrt(1600.0 + 2000.0 * 0.999999)
+    # bottom_left turns 0 and pi/2 by -pi (to -pi and -pi/2), keeps -pi/2
+    expected = [[-50 - 40, -50], [-50, -50 - r2], [-50, -50 - r3]]
+    np.testing.assert_allclose(shepherds, expected, atol=1e-12)
+    shepherds = place_shepherds("ring_top_right", 3, FixedDraws(rho, v), Params())
+    # top_right: base mirrored to (50, 50); keeps 0 and pi/2, turns -pi/2 to -3pi/2 = pi/2
+    expected = [[50 + 40, 50], [50, 50 + r2], [50, 50 + r3]]
+    np.testing.assert_allclose(shepherds, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("pattern, sign", [("ring_bottom_left", 1), ("ring_top_right", -1)])
+def test_ring_radius_uniform_by_area_on_its_half(pattern, sign):
+    n = 20000
+    params = Params()
+    _, shepherds = initial_state(pattern, n, 3, params)
+    base = sign * np.array([-50.0, -50.0])
+    offsets = shepherds - base
+    rho = np.linalg.norm(offsets, axis=1)
+    assert rho.min() >= 40.0 and rho.max() <= 60.0
+    # by area: P(rho <= sqrt(40^2 + f (60^2 - 40^2))) = f (uniform in radius: not so)
+    for f in (0.1, 0.25, 0.5, 0.75, 0.9):
+        fraction = np.mean(rho <= math.sqrt(1600 + f * 2000))
+        assert abs(fraction - f) < 5 * math.sqrt(f * (1 - f) / n), (f, fraction)
+    # all on the half facing away from the flock's centre: bearing within pi/2 of
+    # -sign (1, 1)'s, i.e. offsets . (1, 1) <= 0 for bottom_left (>= 0 for top_right)
+    along = offsets @ np.array([1.0, 1.0]) * sign
+    assert np.all(along <= 1e-9)
+    # and spread over that half evenly: each quarter of it holds a quarter
+    angle = np.arctan2(offsets[:, 1], offsets[:, 0])
+    start = 3 * np.pi / 4 if sign == 1 else -np.pi / 4
+    quarter = np.floor(np.mod(angle - start, 2 * np.pi) / (np.pi / 4))
+    for q in range(4):
+        assert abs(np.mean(quarter == q) - 0.25) < 5 * math.sqrt(0.25 * 0.75 / n)
+
+
+def test_ring_placements_read_their_fields_and_keep_the_flock():
+    moved = Params(ring_base_x=10.0, ring_base_y=0.0, ring_inner=5.0, ring_outer=5.0)
+    sheep, shepherds = initial_state("ring_bottom_left", 50, 4, moved)
+    np.testing.assert_allclose(np.linalg.norm(shepherds - [10.0, 0.0], axis=1), 5.0)
+    np.testing.assert_array_equal(sheep, initial_state("bottom_left", 50, 4, Params())[0])
+
+
+def test_the_placement_table_is_what_the_config_offers():
+    options = sorted(p.stem for p in (CONF_DIR / "pattern").glob("*.yaml"))
+    assert sorted(set(options) - {"all"}) == sorted(PLACEMENTS)
+    from omegaconf import OmegaConf
+
+    for name in PLACEMENTS:
+        assert list(OmegaConf.load(CONF_DIR / "pattern" / f"{name}.yaml").names) == [name]
+    paper = [name for name, row in PLACEMENTS.items() if row.paper]
+    assert list(OmegaConf.load(CONF_DIR / "pattern" / "all.yaml").names) == paper
+
+
+def test_a_new_placement_is_one_row():
+    row = PLACEMENTS["bottom_left"]
+    extra = row.__class__("corner", "corner", lambda M, rng, p: np.full((M, 2), 7.0), False)
+    with mock.patch.dict(PLACEMENTS, {"corner": extra}):
+        _, shepherds = initial_state("corner", 2, 0, Params())
+        np.testing.assert_array_equal(shepherds, np.full((2, 2), 7.0))
+        assert TrialSpec("fat", "corner", 2, 0, Params()).key
