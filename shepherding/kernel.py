@@ -8,11 +8,13 @@ without fastmath or threads, so a trial is bit-for-bit repeatable.
 
 Layout: :func:`sheep_moves`, :func:`shepherd_moves` (per shepherd: :func:`observe` its
 noisy view, :func:`_prepare` and :func:`_target`, FAT-OCC's :func:`occlusion_visible`),
-:func:`advance` (one synchronous step in place) and :func:`run_steps` (the loop over a
-range of steps); :func:`simulate_fast` is what ``simulate`` calls. The robustness
-studies travel as masks (present [M]: in the world; moving [M]: not failed) and as
-blocks of observation noise drawn in NumPy (:mod:`shepherding.sensing`), so both back
-ends add the very same numbers; without noise the kernel is handed no block at all.
+:func:`advance` (one synchronous step in place; with params.update "sequential" the
+harness's in-turn step, :func:`_advance_in_turn`, on paths of its own: the synchronous
+ones are untouched) and :func:`run_steps` (the loop over a range of steps);
+:func:`simulate_fast` is what ``simulate`` calls. The robustness studies travel as
+masks (present [M]: in the world; moving [M]: not failed) and as blocks of observation
+noise drawn in NumPy (:mod:`shepherding.sensing`), so both back ends add the very same
+numbers; without noise the kernel is handed no block at all.
 The per-shepherd helpers are inlined (``inline="always"``): at M = 10 the calls and
 their reference counting cost more than the work. Parameters travel as one float64
 array with a slot per name in MODEL_FIELDS; the algorithm as a small tuple of ints from its
@@ -87,6 +89,7 @@ R_FLOOR, R_SHEPHERD = _slot("r_floor"), _slot("r_shepherd")
 D1, D2, D3, D4 = _slot("d1"), _slot("d2"), _slot("d3"), _slot("d4")
 ALPHA, THETA, ALIGNMENT_SIGN = _slot("alpha"), _slot("theta"), _slot("alignment_sign")
 OTS_RADIUS, OTS_OFFSET = _slot("ots_radius"), _slot("ots_offset")
+UPDATE, SEQUENTIAL = _slot("update"), UPDATES.index("sequential")
 
 # The rule tuple rule_codes makes from an Algorithm row, which the kernel branches on:
 # its target rule (a position in TARGET_RULES) and two flags.
@@ -637,6 +640,23 @@ def _advance(
     """:func:`advance` on the structures' parts. run_steps unpacks World and Scratch
     once per call and calls this: taking their arrays out every step (even inlined)
     costs about 0.2 us of reference counting, 5 % of a step at N = 50, M = 1."""
+    if model[UPDATE] == SEQUENTIAL:
+        _advance_in_turn(
+            rule,
+            model,
+            sheep,
+            shepherds,
+            present,
+            moving,
+            prev_sheep_move,
+            sheep_move,
+            noise,
+            shepherd_move,
+            sheep_scratch,
+            shepherd_scratch,
+            views,
+        )
+        return
     sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
     shepherd_moves(
         rule,
@@ -656,6 +676,133 @@ def _advance(
     for k in range(shepherds.shape[0]):
         shepherds[k, 0] += shepherd_move[k, 0]
         shepherds[k, 1] += shepherd_move[k, 1]
+
+
+@njit(cache=True, error_model="numpy")
+def sheep_moves_in_turn(sheep, shepherds, present, move, model, heading):
+    """Sequential updates (the first author's harness): sheep i = 0, 1, ..., N-1 in turn
+    moves by u_i(t) (Eq. 1) from the flock as it stands, sheep j < i already at p_j(t+1)
+    with heading phi(u_j(t)), the others at p_j(t) with phi(u_j(t-1)); the ``present``
+    shepherds at q(t). move [N, 2]: u(t-1) in, u(t) out; sheep moved in place. Sums run
+    over j in increasing index, as in the reference; always the O(N^2) loop (no grid).
+    heading: [N, 2] scratch."""
+    N, M = sheep.shape[0], shepherds.shape[0]
+    r, r_floor, sign = model[R], model[R_FLOOR], model[ALIGNMENT_SIGN]
+    c1, c2, c3, c4 = model[C1], model[C2], model[C3], model[C4]
+    reach2 = r * r * _REACH_MARGIN
+    for i in range(N):
+        heading[i, 0], heading[i, 1] = _phi(move[i, 0], move[i, 1])
+    for i in range(N):
+        xi, yi = sheep[i, 0], sheep[i, 1]
+        sx, sy, ax, ay, hx, hy, n = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
+        for j in range(N):
+            dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
+            d2 = dx * dx + dy * dy
+            if d2 >= reach2:
+                continue
+            d = math.sqrt(d2)
+            if not (0.0 < d < r):  # N_i(t)
+                continue
+            scale = _psi_scale(d, r_floor)
+            sx += dx / scale
+            sy += dy / scale
+            hx += dx / d
+            hy += dy / d
+            ax += heading[j, 0]
+            ay += heading[j, 1]
+            n += 1
+        rx, ry, nl = 0.0, 0.0, 0
+        for ell in range(M):
+            if not present[ell]:
+                continue
+            dx, dy = shepherds[ell, 0] - xi, shepherds[ell, 1] - yi
+            d2 = dx * dx + dy * dy
+            if d2 >= reach2:
+                continue
+            d = math.sqrt(d2)
+            if 0.0 < d < r:  # M_i(t)
+                scale = _psi_scale(d, r_floor)
+                rx += dx / scale
+                ry += dy / scale
+                nl += 1
+        move[i, 0] = (
+            c1 * -_mean(sx, n)
+            + c2 * (sign * _mean(ax, n))
+            + c3 * _mean(hx, n)
+            + c4 * -_mean(rx, nl)
+        )
+        move[i, 1] = (
+            c1 * -_mean(sy, n)
+            + c2 * (sign * _mean(ay, n))
+            + c3 * _mean(hy, n)
+            + c4 * -_mean(ry, nl)
+        )
+        sheep[i, 0] += move[i, 0]
+        sheep[i, 1] += move[i, 1]
+        heading[i, 0], heading[i, 1] = _phi(move[i, 0], move[i, 1])
+
+
+@njit(cache=True, error_model="numpy")
+def shepherd_moves_in_turn(
+    rule, sheep, shepherds, present, moving, noise, model, move, work, views
+):
+    """Sequential updates: shepherd k = 0, 1, ..., M-1 in turn moves by v_k(t) (as in
+    :func:`shepherd_moves`) from the world as it stands, shepherds l < k already at
+    q_l(t+1); q_k += v_k in place, v(t) into move [M, 2]."""
+    point = np.empty(2)
+    exact = noise.shape[0] == 0
+    if exact:
+        point[0], point[1] = _prepare(rule, sheep, model, work[0])
+    seen_sheep, seen_shepherds = views
+    for k in range(shepherds.shape[0]):
+        move[k, 0], move[k, 1] = 0.0, 0.0
+        if moving[k] and exact:
+            move[k, 0], move[k, 1] = _shepherd_move(
+                rule, sheep, shepherds, k, present, point, model, work
+            )
+        elif moving[k]:
+            observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
+            point[0], point[1] = _prepare(rule, seen_sheep, model, work[0])
+            move[k, 0], move[k, 1] = _shepherd_move(
+                rule, seen_sheep, seen_shepherds, k, present, point, model, work
+            )
+        shepherds[k, 0] += move[k, 0]
+        shepherds[k, 1] += move[k, 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_in_turn(
+    rule,
+    model,
+    sheep,
+    shepherds,
+    present,
+    moving,
+    prev_sheep_move,
+    sheep_move,
+    noise,
+    shepherd_move,
+    sheep_scratch,
+    shepherd_scratch,
+    views,
+):
+    """:func:`_advance` with sequential updates (params.update "sequential"): the sheep in
+    turn, then the shepherds in turn, each moved in place as soon as its move is known;
+    u(t) into sheep_move (from u(t-1) = prev_sheep_move), v(t) into shepherd_move."""
+    sheep_move[:] = prev_sheep_move
+    sheep_moves_in_turn(sheep, shepherds, present, sheep_move, model, sheep_scratch[0])
+    shepherd_moves_in_turn(
+        rule,
+        sheep,
+        shepherds,
+        present,
+        moving,
+        noise,
+        model,
+        shepherd_move,
+        shepherd_scratch,
+        views,
+    )
 
 
 @njit(cache=True)

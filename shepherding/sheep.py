@@ -34,12 +34,17 @@ def repulsion(shepherd_offsets: np.ndarray, seen: np.ndarray, r_floor: float) ->
 
 
 def sheep_moves(
-    sheep: np.ndarray, shepherds: np.ndarray, prev_moves: np.ndarray, params: Params
+    sheep: np.ndarray,
+    shepherds: np.ndarray,
+    prev_moves: np.ndarray,
+    params: Params,
+    rows: slice | list[int] = slice(None),
 ) -> np.ndarray:
-    """u_i(t) = c1 u_i1 + c2 u_i2 + c3 u_i3 + c4 u_i4 for every sheep; shape [N, 2]."""
-    offsets = sheep[None, :, :] - sheep[:, None, :]  # [i, j] = p_j - p_i
+    """u_i(t) = c1 u_i1 + c2 u_i2 + c3 u_i3 + c4 u_i4 for every sheep (or only the sheep
+    ``rows``); shape [N, 2] (or [len(rows), 2])."""
+    offsets = sheep[None, :, :] - sheep[rows, None, :]  # [i, j] = p_j - p_i
     seen = neighbours(np.linalg.norm(offsets, axis=-1), params.r)
-    to_shepherds = shepherds[None, :, :] - sheep[:, None, :]  # [i, l] = q_l - p_i
+    to_shepherds = shepherds[None, :, :] - sheep[rows, None, :]  # [i, l] = q_l - p_i
     seen_shepherds = neighbours(np.linalg.norm(to_shepherds, axis=-1), params.r)
     return (
         params.c1 * separation(offsets, seen, params.r_floor)
@@ -47,3 +52,17 @@ def sheep_moves(
         + params.c3 * cohesion(offsets, seen)
         + params.c4 * repulsion(to_shepherds, seen_shepherds, params.r_floor)
     )
+
+
+def sheep_moves_in_turn(
+    sheep: np.ndarray, shepherds: np.ndarray, prev_moves: np.ndarray, params: Params
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sequential updates (the first author's harness): sheep i = 0, 1, ..., N-1 in turn
+    moves by u_i(t) computed from the flock as it stands, sheep j < i already at
+    p_j(t+1) with their new move u_j(t) (alignment reads it), the others at p_j(t) with
+    u_j(t-1); the shepherds stay at q(t). Returns (p(t+1), u(t)), both [N, 2]."""
+    sheep, moves = sheep.copy(), prev_moves.copy()
+    for i in range(len(sheep)):
+        moves[i] = sheep_moves(sheep, shepherds, moves, params, rows=[i])[0]
+        sheep[i] = sheep[i] + moves[i]
+    return sheep, moves

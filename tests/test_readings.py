@@ -16,9 +16,12 @@ from hydra import compose, initialize_config_dir
 
 from pipeline.config import CONF_DIR, preflight, trial_specs
 from pipeline.trial_rows import TrialSpec
-from shepherding import Params, initial_state
+from shepherding import ALGORITHMS, Params, initial_state, simulate, step
+from shepherding.kernel import step_fast_py
 from shepherding.params import EXTENSION_DEFAULTS
 from shepherding.placement import PLACEMENTS, RING_FIELDS, place_shepherds, turned
+from shepherding.shepherds import shepherd_moves
+from tests.test_kernel import ROBUST_STATES, STATES
 
 READINGS = {
     "update": "sequential",
@@ -226,3 +229,114 @@ def test_a_new_placement_is_one_row():
         _, shepherds = initial_state("corner", 2, 0, Params())
         np.testing.assert_array_equal(shepherds, np.full((2, 2), 7.0))
         assert TrialSpec("fat", "corner", 2, 0, Params()).key
+
+
+# --- sequential updates ---------------------------------------------------------------------
+
+SEQUENTIAL = Params(update="sequential")
+
+
+def test_sequential_sheep_by_hand():
+    """Two sheep 10 apart, at rest, the shepherd far away. Synchronous: each moves by
+    c1 (-psi) + c3 phi = -100 (10/10^3) + 2 = 1 towards the other. Sequential: sheep 0
+    moves by (1, 0) first; sheep 1 then sees it 9 away with heading (1, 0):
+    100 (9/9^3) + 0.5 (-1)(1) + 2 (-1) = 100/81 - 2.5 along x."""
+    sheep, shepherds = np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([[500.0, 500.0]])
+    prev = np.zeros((2, 2))
+    for backend in (step, step_fast_py):
+        _, _, sync, _ = backend("fat", sheep, shepherds, prev, Params())
+        np.testing.assert_allclose(sync, [[1.0, 0.0], [-1.0, 0.0]], rtol=1e-15)
+        after, _, moves, _ = backend("fat", sheep, shepherds, prev, SEQUENTIAL)
+        np.testing.assert_allclose(moves, [[1.0, 0.0], [100 / 81 - 2.5, 0.0]], rtol=1e-15)
+        np.testing.assert_allclose(after, [[1.0, 0.0], [10 + 100 / 81 - 2.5, 0.0]], rtol=1e-15)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_sequential_shepherds_see_the_ones_already_moved(algorithm):
+    """Shepherd k's move is the synchronous rule's from the world at its turn: the sheep at
+    p(t+1), shepherds before k at q(t+1), the rest at q(t)."""
+    rng = np.random.default_rng(7)
+    sheep, shepherds = rng.normal(scale=20, size=(30, 2)), rng.normal(scale=30, size=(4, 2))
+    prev = rng.normal(size=(30, 2))
+    new_sheep, new_shepherds, _, v = step(algorithm, sheep, shepherds, prev, SEQUENTIAL)
+    world = shepherds.copy()
+    for k in range(4):
+        expected = shepherd_moves(algorithm, new_sheep, world, Params())[k]
+        np.testing.assert_array_equal(v[k], expected)
+        world[k] = world[k] + expected
+    np.testing.assert_array_equal(new_shepherds, world)
+    sync = step(algorithm, sheep, shepherds, prev, Params())
+    assert not np.array_equal(sync[0], new_sheep) and not np.array_equal(sync[3], v)
+
+
+SEQUENTIAL_STATES = [
+    s
+    for s in STATES
+    if s[0]
+    in (
+        "random N=1 M=1 R=30.0",
+        "random N=5 M=10 R=80.0",
+        "random N=50 M=10 R=30.0",
+        "random N=200 M=1 R=30.0",  # above the grid's threshold: sequential has no grid
+        "inside r_floor",
+        "coincident",
+        "lattice",
+        "blind shepherds",
+        "params {'alignment_sign': 1}",
+        "params {'r_floor': 0.5, 'r': 35.0, 'r_shepherd': 60.0}",
+    )
+]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("case", SEQUENTIAL_STATES, ids=[s[0] for s in SEQUENTIAL_STATES])
+def test_one_sequential_step_is_bit_equal(algorithm, case):
+    _, sheep, shepherds, prev, params = case
+    params = params.replace(update="sequential")
+    expected = step(algorithm, sheep, shepherds, prev, params)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, params)
+    for name, a, e in zip(("sheep", "shepherds", "u", "v"), actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e, err_msg=name)
+
+
+SEQUENTIAL_ROBUST = [s for s in ROBUST_STATES if s[0].startswith(("coincident", "some blind"))]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("case", SEQUENTIAL_ROBUST, ids=[s[0] for s in SEQUENTIAL_ROBUST])
+def test_one_sequential_step_with_faults_and_noise_is_bit_equal(algorithm, case):
+    _, sheep, shepherds, prev, params, present, moving, noise = case
+    params = params.replace(update="sequential")
+    expected = step(algorithm, sheep, shepherds, prev, params, present, moving, noise)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, params, present, moving, noise)
+    for name, a, e in zip(("sheep", "shepherds", "u", "v"), actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e, err_msg=name)
+
+
+SMALL_TRIAL = Params(N=20, sheep_radius=30.0, max_steps=150, update="sequential")
+SEQUENTIAL_TRIALS = [
+    (1, "bottom_left", SMALL_TRIAL),
+    (4, "surrounding", SMALL_TRIAL.replace(N=12, fault_count=2, fault_step=30)),
+    (3, "top_right", SMALL_TRIAL.replace(fault_count=1, fault_step=0, fault_mode="remove")),
+    (5, "ring_bottom_left", SMALL_TRIAL.replace(noise_sigma=2.0, r_shepherd=60.0)),
+]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize(
+    "M, pattern, params", SEQUENTIAL_TRIALS, ids=[f"M={t[0]}-{t[1]}" for t in SEQUENTIAL_TRIALS]
+)
+def test_whole_sequential_trials_are_bit_equal(algorithm, M, pattern, params):
+    trial = (algorithm, M, pattern, 2, params)
+    ref = simulate(*trial, record=True, backend="reference")
+    fast = simulate(*trial, record=True, backend="fast")
+    assert (fast.success, fast.steps, fast.path_length, fast.failed) == (
+        ref.success,
+        ref.steps,
+        ref.path_length,
+        ref.failed,
+    )
+    np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
+    np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
+    synchronous = simulate(*trial[:4], params.replace(update="synchronous"), record=True)
+    assert not np.array_equal(synchronous.trajectory.sheep[1], fast.trajectory.sheep[1])
