@@ -90,6 +90,8 @@ D1, D2, D3, D4 = _slot("d1"), _slot("d2"), _slot("d3"), _slot("d4")
 ALPHA, THETA, ALIGNMENT_SIGN = _slot("alpha"), _slot("theta"), _slot("alignment_sign")
 OTS_RADIUS, OTS_OFFSET = _slot("ots_radius"), _slot("ots_offset")
 UPDATE, SEQUENTIAL = _slot("update"), UPDATES.index("sequential")
+TARGET_OFFSET, TARGET_SCOPE = _slot("target_offset"), _slot("target_scope")
+ALL_SHEEP = TARGET_SCOPES.index("all")
 
 # The rule tuple rule_codes makes from an Algorithm row, which the kernel branches on:
 # its target rule (a position in TARGET_RULES) and two flags.
@@ -356,22 +358,31 @@ def _target(rule, sheep, qx, qy, point, model, to_goal):
 
     proposed / fat / fat_occ: argmax over N'_k(t) of |p_j - x_g| - alpha |p_j - q_k|,
     Eq. (3), with alpha = 0 for FAT; lowest index on ties; no target if N'_k is empty.
+    FAT / FAT-OCC: over every sheep with target_scope "all", aiming target_offset behind
+    the chosen p_j, at p_j + offset phi(p_j - x_g).
     ots / ots_strombom: the one collecting or driving point.
     """
     if rule[TARGET] == OTS or rule[TARGET] == OTS_BEHIND:
         return point[0], point[1], True
     alpha = model[ALPHA] if rule[WEIGHTED] else 0.0
+    farthest = not rule[WEIGHTED]  # FAT, FAT-OCC: they read target_scope and target_offset
+    everyone = farthest and model[TARGET_SCOPE] == ALL_SHEEP
     r_shepherd = model[R_SHEPHERD]
     best, best_score = -1, -math.inf
     for j in range(sheep.shape[0]):
         dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
         d = math.sqrt(dx * dx + dy * dy)
-        if 0.0 < d < r_shepherd:  # N'_k(t)
+        if everyone or 0.0 < d < r_shepherd:  # N'_k(t), or every sheep
             score = to_goal[j] - alpha * d
             if score > best_score:
                 best, best_score = j, score
     chosen = max(best, 0)
-    return sheep[chosen, 0], sheep[chosen, 1], best >= 0
+    tx, ty = sheep[chosen, 0], sheep[chosen, 1]
+    offset = model[TARGET_OFFSET] if farthest else 0.0
+    if offset != 0.0:  # p + offset phi(p - x_g)
+        ux, uy = _phi(tx - model[GOAL_X], ty - model[GOAL_Y])
+        tx, ty = tx + offset * ux, ty + offset * uy
+    return tx, ty, best >= 0
 
 
 @njit(cache=True, error_model="numpy")

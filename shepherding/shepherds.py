@@ -157,7 +157,9 @@ def shepherd_moves(
 def shepherd_targets(rule, sheep_seen, shepherds_seen, own, seen, params: Params, present=None):
     """(xi_k [M, 2], has_target [M]) by ``rule``'s target rule: Eq. (3) scored over N'_k
     (alpha if the rule is weighted, else 0), OTS's point (as printed, or behind the
-    straggler), or a plug-in; from each shepherd's view (own [M, 2], seen [M, N])."""
+    straggler), or a plug-in; from each shepherd's view (own [M, 2], seen [M, N]).
+    FAT and FAT-OCC (``rule.farthest``) score over all sheep with target_scope "all" and
+    aim target_offset behind the chosen sheep p, at p + offset phi(p - x_g)."""
     goal = np.asarray(params.goal)
     if rule.target in ("ots_printed", "ots_behind"):
         behind = rule.target == "ots_behind"
@@ -166,7 +168,12 @@ def shepherd_targets(rule, sheep_seen, shepherds_seen, own, seen, params: Params
     if rule.target == "plugin":
         return plugin_targets(rule, sheep_seen, shepherds_seen, seen, params, present)
     alpha = params.alpha if rule.weighted else 0.0
-    return nearer_target(sheep_seen, own, seen, alpha, goal)
+    if rule.farthest and params.target_scope == "all":
+        seen = np.ones_like(seen)  # the farthest of all sheep, not only those in range
+    targets, has_target = nearer_target(sheep_seen, own, seen, alpha, goal)
+    if rule.farthest and params.target_offset != 0:
+        targets = targets + params.target_offset * phi(targets - goal)  # p + o phi(p - x_g)
+    return targets, has_target
 
 
 class RuleError(ValueError):

@@ -340,3 +340,101 @@ def test_whole_sequential_trials_are_bit_equal(algorithm, M, pattern, params):
     np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
     synchronous = simulate(*trial[:4], params.replace(update="synchronous"), record=True)
     assert not np.array_equal(synchronous.trajectory.sheep[1], fast.trajectory.sheep[1])
+
+
+# --- FAT's target offset and scope -----------------------------------------------------------
+
+HARNESS_TARGET = {"target_offset": 2.0, "target_scope": "all"}
+HARNESS_FAT = Params(**HARNESS_TARGET)
+# Shepherd at (0, -50), r' = 100: sheep A = (0, 0) is in range (|p - x_g| = 50 sqrt 2),
+# sheep B = (-120, 0) is not (130 away) and farther from the goal (|(-170, -50)|).
+TARGET_SHEEP = np.array([[0.0, 0.0], [-120.0, 0.0]])
+TARGET_SHEPHERD = np.array([[0.0, -50.0]])
+ONLY_CHASE = dict(d2=0.0, d3=0.0, d4=0.0)  # v_k = d1 phi(xi_k - q_k), d1 = 2.5
+
+
+def _unit(x):
+    x = np.asarray(x, float)
+    return x / np.linalg.norm(x)
+
+
+@pytest.mark.parametrize(
+    "changes, target",
+    [
+        ({}, [0.0, 0.0]),  # the paper: the farthest in range, A
+        ({"target_scope": "all"}, [-120.0, 0.0]),  # B
+        ({"target_offset": 2.0}, [-math.sqrt(2), -math.sqrt(2)]),  # A + 2 phi(A - x_g)
+        (
+            {"target_offset": 2.0, "target_scope": "all"},
+            np.array([-120.0, 0.0]) + 2 * _unit([-170.0, -50.0]),
+        ),
+    ],
+)
+@pytest.mark.parametrize("algorithm", ["fat", "fat_occ"])
+def test_fat_target_by_hand(algorithm, changes, target):
+    params = Params(**ONLY_CHASE, **changes)
+    expected = 2.5 * _unit(np.asarray(target) - TARGET_SHEPHERD[0])
+    prev = np.zeros((2, 2))
+    for backend in (step, step_fast_py):
+        v = backend(algorithm, TARGET_SHEEP, TARGET_SHEPHERD, prev, params)[3]
+        np.testing.assert_allclose(v[0], expected, rtol=1e-14)
+
+
+@pytest.mark.parametrize("algorithm", ["proposed", "ots", "ots_strombom"])
+def test_other_algorithms_ignore_the_target_options(algorithm):
+    prev = np.zeros((2, 2))
+    for backend in (step, step_fast_py):
+        plain = backend(algorithm, TARGET_SHEEP, TARGET_SHEPHERD, prev, Params())
+        harness = backend(algorithm, TARGET_SHEEP, TARGET_SHEPHERD, prev, HARNESS_FAT)
+        for a, b in zip(plain, harness, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_fat_occ_occlusion_still_acts_on_its_repulsion_only():
+    """With scope "all" FAT-OCC's v_k2 still averages over the unoccluded sheep in range:
+    without the chase term its move is the same for either scope."""
+    _, sheep, shepherds, prev, _ = next(s for s in STATES if s[0] == "random N=50 M=10 R=30.0")
+    no_chase = Params(d1=0.0)
+    for backend in (step, step_fast_py):
+        in_range = backend("fat_occ", sheep, shepherds, prev, no_chase)[3]
+        everyone = backend("fat_occ", sheep, shepherds, prev, no_chase.replace(**HARNESS_TARGET))
+        np.testing.assert_array_equal(everyone[3], in_range)
+
+
+TARGET_CASES = ("random N=50", "random N=200 M=10", "coincident", "lattice", "some blind")
+TARGET_STATES = [s for s in STATES if s[0].startswith(TARGET_CASES)]
+TARGET_CHANGES = [HARNESS_TARGET, {"target_offset": 7.5}, {"target_scope": "all"}]
+
+
+@pytest.mark.parametrize("algorithm", ["fat", "fat_occ"])
+@pytest.mark.parametrize("changes", TARGET_CHANGES, ids=str)
+@pytest.mark.parametrize("case", TARGET_STATES, ids=[s[0] for s in TARGET_STATES])
+def test_one_step_with_the_target_options_is_bit_equal(algorithm, changes, case):
+    _, sheep, shepherds, prev, params = case
+    params = params.replace(**changes)
+    expected = step(algorithm, sheep, shepherds, prev, params)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, params)
+    for name, a, e in zip(("sheep", "shepherds", "u", "v"), actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e, err_msg=name)
+
+
+HARNESS = SMALL_TRIAL.replace(r_shepherd=60.0, **HARNESS_TARGET)
+
+
+@pytest.mark.parametrize("algorithm", ["fat", "fat_occ"])
+@pytest.mark.parametrize(
+    "M, pattern, params",
+    [
+        (3, "bottom_left", HARNESS.replace(update="synchronous")),
+        (4, "ring_top_right", HARNESS),
+        (2, "ring_bottom_left", HARNESS.replace(noise_sigma=1.0, fault_count=1, fault_step=10)),
+    ],
+    ids=["synchronous", "harness", "harness-noise-fault"],
+)
+def test_whole_trials_with_the_target_options_are_bit_equal(algorithm, M, pattern, params):
+    trial = (algorithm, M, pattern, 5, params)
+    ref = simulate(*trial, record=True, backend="reference")
+    fast = simulate(*trial, record=True, backend="fast")
+    assert (fast.success, fast.steps, fast.path_length) == (ref.success, ref.steps, ref.path_length)
+    np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
+    np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
