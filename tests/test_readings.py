@@ -14,13 +14,14 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from pipeline.config import CONF_DIR, preflight, trial_specs
+from pipeline.config import CONF_DIR, _preset_values, preflight, trial_specs
 from pipeline.trial_rows import TrialSpec
 from shepherding import ALGORITHMS, Params, initial_state, simulate, step
 from shepherding.kernel import step_fast_py
 from shepherding.params import EXTENSION_DEFAULTS
 from shepherding.placement import PLACEMENTS, RING_FIELDS, place_shepherds, turned
 from shepherding.shepherds import shepherd_moves
+from tests.cli import ran_counts, run_cli, table
 from tests.test_kernel import ROBUST_STATES, STATES
 
 READINGS = {
@@ -438,3 +439,64 @@ def test_whole_trials_with_the_target_options_are_bit_equal(algorithm, M, patter
     assert (fast.success, fast.steps, fast.path_length) == (ref.success, ref.steps, ref.path_length)
     np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
     np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
+
+
+# --- the readings preset --------------------------------------------------------------------
+
+READING_PARAMS = {  # reading -> (Params changes for FAT, placements)
+    "paper": ({}, ["bottom_left", "top_right", "surrounding"]),
+    "alignment": ({"alignment_sign": 1}, ["bottom_left", "top_right", "surrounding"]),
+    "sequential": ({"update": "sequential"}, ["bottom_left", "top_right", "surrounding"]),
+    "r60": ({"r_shepherd": 60.0}, ["bottom_left", "top_right", "surrounding"]),
+    "fat_offset": (HARNESS_TARGET, ["bottom_left", "top_right", "surrounding"]),
+    "rings": ({}, ["ring_bottom_left", "ring_top_right", "surrounding"]),
+    "harness": (
+        {"update": "sequential", "r_shepherd": 60.0, **HARNESS_TARGET},
+        ["ring_bottom_left", "ring_top_right", "surrounding"],
+    ),
+}
+
+
+def test_the_preset_sweeps_every_reading_algorithm_and_m():
+    values = _preset_values(["readings"])
+    assert values["reading"] == list(READING_PARAMS)
+    assert values["algo"] == ["proposed", "fat", "fat_occ", "ots_strombom"]
+    assert values["M"] == [1, 3, 5, 10] and values["n_seeds"] == [100]
+    assert sorted(p.stem for p in (CONF_DIR / "reading").glob("*.yaml")) == sorted(READING_PARAMS)
+    preflight(["-m", "+experiment=readings"])
+
+
+@pytest.mark.parametrize("reading", READING_PARAMS)
+def test_each_reading_changes_what_it_says_and_nothing_else(reading):
+    changes, patterns = READING_PARAMS[reading]
+    specs = trial_specs(cfg("algo=fat", f"reading={reading}", "n_seeds=1"))
+    assert [s.pattern for s in specs] == patterns
+    assert {s.params for s in specs} == {Params(alpha=0.0, **changes)}
+    paper = {s.pattern: s.key for s in trial_specs(cfg("algo=proposed", "n_seeds=1"))}
+    for spec in trial_specs(cfg("algo=proposed", f"reading={reading}", "n_seeds=1")):
+        reused = (
+            reading in ("paper", "fat_offset")
+            or spec.pattern == "surrounding"
+            and (reading == "rings")
+        )
+        assert (spec.key == paper.get(spec.pattern)) == reused, (reading, spec.pattern)
+
+
+def test_readings_run_and_store_their_columns_through_the_cli(tmp_path):
+    small = ["n_seeds=1", "world.max_steps=40", "M=2"]
+    proc = run_cli(tmp_path, "-m", "reading=paper,harness", "algo=fat,proposed", *small)
+    assert "fat M=2 reading=harness" in proc.stdout
+    assert ran_counts(proc.stdout) == [3, 3, 3, 3]
+    stored = table(tmp_path)
+    harness = stored[stored["update"] == "sequential"]
+    assert sorted(harness["pattern"].unique()) == READING_PARAMS["harness"][1]
+    assert (harness["r_shepherd"] == 60.0).all()
+    fat = harness[harness["algo"] == "fat"]
+    assert (fat["target_offset"] == 2.0).all() and (fat["target_scope"] == "all").all()
+    proposed = harness[harness["algo"] == "proposed"]
+    assert (proposed["target_offset"] == 0.0).all()
+    assert (proposed["target_scope"] == "in_range").all()
+    plain = stored[stored["update"] == "synchronous"]
+    assert len(plain) == 6 and (plain["ring_base_x"] == -50.0).all()
+    again = run_cli(tmp_path, "-m", "reading=fat_offset", "algo=proposed", *small)
+    assert ran_counts(again.stdout) == [0]
