@@ -31,8 +31,9 @@ from pathlib import Path
 
 from pipeline import store
 from pipeline.stopping import Interrupted, signals_raise_interrupted, write_error
-from shepherding import ALGORITHMS, PATTERNS
+from shepherding import ALGORITHMS
 from shepherding.algorithms import BASELINE, PLUGIN_PATTERN
+from shepherding.placement import PLACEMENTS
 
 KEYS = ("results_dir", "out_dir", "algo", "pattern", "M", "fig1_M", "ablation_M", "baseline")
 BAD_ARGUMENT, NOTHING_STORED, WRITE_FAILED = 2, 1, 1
@@ -92,7 +93,7 @@ def _value(key: str, text: str):
         return Path(text)
     items = [text] if key == "baseline" else text.split(",")
     if key in ("algo", "pattern", "baseline"):
-        allowed = PATTERNS if key == "pattern" else ALGORITHMS
+        allowed = tuple(PLACEMENTS) if key == "pattern" else ALGORITHMS
         for item in items:
             if item not in allowed and not (key != "pattern" and PLUGIN_PATTERN.match(item)):
                 raise ReportError(

@@ -16,8 +16,9 @@ from pipeline.report.matched import mcnemar_exact_p, newcombe_paired_interval
 from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
 from pipeline.report.survival import capped_times, rmst_summary
 from pipeline.trial_rows import param_columns
-from shepherding import ALGORITHMS, PATTERNS, Params
+from shepherding import ALGORITHMS, Params
 from shepherding.algorithms import BASELINE, UNREAD_VALUES
+from shepherding.placement import PLACEMENTS
 
 PARAM_COLUMNS = tuple(param_columns(Params()))
 CELL_KEYS = ("algo", "pattern", "M", "model_version")
@@ -184,7 +185,7 @@ def _diff(cell: pd.DataFrame, measure: str) -> np.ndarray:
 def ordered(table: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
     """Rows in the paper's order: algorithms and placements as listed, numbers ascending."""
     algos = {a: i for i, a in enumerate(ALGORITHMS)}
-    rank = {"algo": algos, "baseline": algos, "pattern": {p: i for i, p in enumerate(PATTERNS)}}
+    rank = {"algo": algos, "baseline": algos, "pattern": {p: i for i, p in enumerate(PLACEMENTS)}}
 
     def sort_key(column: pd.Series) -> pd.Series:
         return column.map(rank[column.name]) if column.name in rank else column
