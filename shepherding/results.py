@@ -66,31 +66,74 @@ class SimulationResult:
         return f"SimulationResult({', '.join(parts)})"
 
 
+# How the report summarises a metric over a cell's trials (:mod:`pipeline.report.tables`).
+RATE = "rate"  # a share, with its Wilson interval: n_<column>, <column>_rate, _lo, _hi
+MEAN = "mean over successes"  # successful trials only (Section 4.3), with a bootstrap
+# interval (one resample shared by every such metric): <column>_mean, _lo, _hi; in the
+# paired table <column>_base_minus_prop, _lo, _hi over the seeds both solved
+MEAN_MEDIAN = "mean and median over successes"  # as MEAN, plus <column>_median
+NONE = "none"  # stored, not summarised
+SUMMARIES = (RATE, MEAN, MEAN_MEDIAN, NONE)
+
+
 @dataclass(frozen=True)
 class Metric:
-    """One per-trial measure: a :class:`SimulationResult` field of that ``name``.
+    """One per-trial measure: a :class:`SimulationResult` field (or property) of that
+    ``name``.
 
-    dtype: its NumPy type in a stored row; unit and label: how tables and figures name
-    it; summary: how the report summarises it over a cell's trials ("rate": a share with
-    a Wilson interval; "mean over successes": mean with a bootstrap interval, over the
-    successful trials only, Section 4.3; "none": stored, not summarised)."""
+    dtype: its NumPy type in a stored row; label: its name in tables and figures (a
+    figure panel's title); unit: what the summarised value is counted in (a figure axis
+    reads "label (unit)", or ``axis`` when given); summary: how the report summarises it
+    (one of :data:`SUMMARIES`); column: the prefix of its report columns (default its
+    name)."""
 
     name: str
     dtype: str
     unit: str
     label: str
     summary: str
+    column: str = ""
+    axis: str = ""
+
+    def __post_init__(self) -> None:
+        if self.summary not in SUMMARIES:
+            raise ValueError(f"summary={self.summary!r} is not known: use one of {SUMMARIES}")
+        object.__setattr__(self, "column", self.column or self.name)
+        object.__setattr__(self, "axis", self.axis or f"{self.label} ({self.unit})")
 
 
 # Every per-trial measure, in stored-column order. A new measure is its computation in
-# both back ends, a SimulationResult field and one row here; stored trials from before
-# it existed are read with it blank (:func:`pipeline.store.upgrade`).
+# both back ends, a SimulationResult field and one row here: the store schema, the stored
+# row, summary.csv, paired.csv, the markdown tables and a panel of Fig. 2 follow (a
+# summarised one); stored trials from before it existed are read with it blank
+# (:func:`pipeline.store.upgrade`).
 METRICS = (
-    Metric("success", "bool", "", "success rate", "rate"),
-    Metric("steps", "int64", "steps", "completion time", "mean over successes"),
-    Metric("path_length", "float64", "distance", "path length per shepherd", "mean over successes"),
-    Metric("sheep_in_goal", "int64", "sheep", "sheep in the goal at the end", "none"),
+    Metric("success", "bool", "fraction of trials", "success rate", RATE),
+    Metric("steps", "int64", "steps", "completion time", MEAN_MEDIAN),
+    Metric(
+        "path_length",
+        "float64",
+        "distance units",
+        "path length per shepherd",
+        MEAN,
+        column="path",
+        axis="path length (distance units)",
+    ),
+    Metric("sheep_in_goal", "int64", "sheep", "sheep in the goal at the end", NONE),
 )
+
+
+def metric(name: str) -> Metric:
+    """The row of :data:`METRICS` called ``name``."""
+    (row,) = [m for m in METRICS if m.name == name]
+    return row
+
+
+def summarised(*kinds: str) -> tuple[Metric, ...]:
+    """The metrics the report summarises (of the given kinds; default every kind but
+    NONE), in table order."""
+    kinds = kinds or (RATE, MEAN, MEAN_MEDIAN)
+    return tuple(m for m in METRICS if m.summary in kinds)
 
 
 def metric_values(result: SimulationResult) -> dict:

@@ -17,9 +17,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from pipeline.report.tables import value_column
 from shepherding import PATTERNS
 from shepherding.algorithms import order, style
 from shepherding.drawing import legend_handles, plot_trial
+from shepherding.results import RATE, metric, summarised
 
 
 class _ByAlgorithm(dict):
@@ -36,11 +38,6 @@ class _ByAlgorithm(dict):
 LABELS, COLOURS, MARKERS = _ByAlgorithm("label"), _ByAlgorithm("colour"), _ByAlgorithm("marker")
 LINESTYLES = _ByAlgorithm("dashed", lambda dashed: (0, (5, 2.5)) if dashed else "-")
 PLACEMENTS = {"bottom_left": "bottom-left", "top_right": "top-right", "surrounding": "surrounding"}
-METRICS = (  # (column, band columns, panel title, axis label)
-    ("success_rate", "success", "success rate", "success rate (fraction of trials)"),
-    ("steps_mean", "steps", "completion time", "completion time (steps)"),
-    ("path_mean", "path", "path length per shepherd", "path length (distance units)"),
-)
 DPI = 120
 
 
@@ -98,25 +95,28 @@ def _save(fig, path: Path) -> None:
 
 @_styled("whitegrid")
 def fig2_performance(summary: pd.DataFrame, path: Path, note: str) -> None:
-    """The paper's Fig. 2: rows = placements; success rate (Wilson band), completion time
-    and path length (bootstrap bands, successful trials only) against M per algorithm."""
+    """The paper's Fig. 2: rows = placements; one panel per summarised metric (success
+    rate with its Wilson band; completion time and path length with bootstrap bands,
+    successful trials only) against M per algorithm."""
     patterns = _present(summary["pattern"], PATTERNS)
     algos = order(summary["algo"])
     Ms = sorted(summary["M"].unique())
-    fig, axes = _figure(len(patterns), 3, (14, 3.4 * len(patterns) + 1), sharex=True)
+    metrics = summarised()
+    size = (14 * len(metrics) / 3, 3.4 * len(patterns) + 1)
+    fig, axes = _figure(len(patterns), len(metrics), size, sharex=True)
     for i, pattern in enumerate(patterns):
         rows = summary[summary["pattern"] == pattern]
-        for j, (column, band, title, ylabel) in enumerate(METRICS):
+        for j, m in enumerate(metrics):
             ax = axes[i, j]
             for algo in algos:
                 line = rows[rows["algo"] == algo].sort_values("M")
-                ax.plot(line["M"], line[column], **_line_style(algo))
-                _band(ax, line["M"], line[f"{band}_lo"], line[f"{band}_hi"], algo)
-            ax.set_title(f"{PLACEMENTS[pattern]}: {title}", fontsize=11)
-            ax.set_ylabel(ylabel, fontsize=9)
+                ax.plot(line["M"], line[value_column(m)], **_line_style(algo))
+                _band(ax, line["M"], line[f"{m.column}_lo"], line[f"{m.column}_hi"], algo)
+            ax.set_title(f"{PLACEMENTS[pattern]}: {m.label}", fontsize=11)
+            ax.set_ylabel(m.axis, fontsize=9)
             ax.set_xlabel("number of shepherds M" if i == len(patterns) - 1 else "")
             ax.set_xticks(Ms)
-            if column == "success_rate":
+            if m.summary == RATE:
                 ax.set_ylim(-0.03, 1.03)
     fig.legend(handles=_legend_handles(algos), loc="outside lower center", ncol=len(algos))
     fig.suptitle(
@@ -185,17 +185,16 @@ def fig1_trajectories(replays: dict, patterns: list[str], algos: list[str], M: i
     _save(fig, path)
 
 
+ABLATION_METRICS = (metric("success"), metric("steps"))
+
+
 @_styled("white")
 def ablation(summary: pd.DataFrame, path: Path, M: int, note: str) -> None:
     """Heatmaps over alpha x d4 of the proposed rule's success rate and mean completion
     time, one row per placement (``summary`` holds only the cells to draw)."""
     patterns = _present(summary["pattern"], PATTERNS)
     fig, axes = _figure(len(patterns), 2, (11, 3.8 * len(patterns) + 0.6))
-    steps = summary["steps_mean"]
-    panels = (
-        ("success_rate", ".2f", "viridis", "success rate", 0.0, 1.0),
-        ("steps_mean", ".0f", "magma_r", "mean completion time (steps)", steps.min(), steps.max()),
-    )
+    panels = [_heatmap_panel(m, summary) for m in ABLATION_METRICS]
     for i, pattern in enumerate(patterns):
         rows = summary[summary["pattern"] == pattern]
         for j, (column, fmt, cmap, label, vmin, vmax) in enumerate(panels):
@@ -216,15 +215,25 @@ def ablation(summary: pd.DataFrame, path: Path, M: int, note: str) -> None:
             ax.invert_yaxis()
             ax.set_xlabel("alpha (closeness weight in Eq. 3)")
             ax.set_ylabel("d4 (shepherd repulsion gain)")
-            blank = " (blank: no success)" if column == "steps_mean" else ""
+            blank = "" if column.endswith("_rate") else " (blank: no success)"
             ax.set_title(f"{PLACEMENTS[pattern]}: {label}{blank}", fontsize=11)
     fig.suptitle(f"Ablation of the proposed rule, M = {M}\n{note}", fontsize=11)
     _save(fig, path)
 
 
+def _heatmap_panel(m, summary: pd.DataFrame) -> tuple:
+    """(column, number format, colour map, label, vmin, vmax) of a metric's heatmap: a
+    rate on 0..1, a mean over successes on the range of its cells."""
+    column = value_column(m)
+    if m.summary == RATE:
+        return column, ".2f", "viridis", m.label, 0.0, 1.0
+    values = summary[column]
+    return column, ".0f", "magma_r", f"mean {m.label} ({m.unit})", values.min(), values.max()
+
+
 M_LINESTYLES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
 M_MARKERS = ("o", "s", "^", "D", "v", "P")
-STUDY_METRICS = METRICS[:2]  # success rate and completion time
+STUDY_METRICS = (metric("success"), metric("steps"))
 
 
 def _study_style(algo: str, i: int, M: int) -> dict:
@@ -249,36 +258,36 @@ def study(panels: dict, axis: str, xlabel: str, path: Path, title: str) -> None:
     patterns = _present(cells["pattern"], PATTERNS)
     algos = order(cells["algo"])
     Ms = sorted(cells["M"].unique())
-    ncols = 2 * len(panels)
+    ncols = len(STUDY_METRICS) * len(panels)
     fig, axes = _figure(len(patterns), ncols, (5.2 * ncols, 3.4 * len(patterns) + 1.2))
     handles = []
     for p, pattern in enumerate(patterns):
         for c, (heading, rows) in enumerate(panels.items()):
             rows = rows[rows["pattern"] == pattern]
-            for m, (column, band, name, ylabel) in enumerate(STUDY_METRICS):
-                ax = axes[p, 2 * c + m]
+            for j, m in enumerate(STUDY_METRICS):
+                ax = axes[p, len(STUDY_METRICS) * c + j]
                 for algo in algos:
                     for i, M in enumerate(Ms):
                         line = rows[(rows["algo"] == algo) & (rows["M"] == M)].sort_values(axis)
                         if line.empty:
                             continue
                         style = _study_style(algo, i, M)
-                        ax.plot(line[axis], line[column], **style)
+                        ax.plot(line[axis], line[value_column(m)], **style)
                         ax.fill_between(
                             line[axis],
-                            line[f"{band}_lo"],
-                            line[f"{band}_hi"],
+                            line[f"{m.column}_lo"],
+                            line[f"{m.column}_hi"],
                             color=COLOURS[algo],
                             alpha=0.12,
                             linewidth=0,
                         )
-                        if p == c == m == 0:
+                        if p == c == j == 0:
                             handles.append(Line2D([], [], **style))
-                ax.set_title(f"{PLACEMENTS[pattern]}: {name}{heading}", fontsize=11)
-                ax.set_ylabel(ylabel, fontsize=9)
+                ax.set_title(f"{PLACEMENTS[pattern]}: {m.label}{heading}", fontsize=11)
+                ax.set_ylabel(m.axis, fontsize=9)
                 ax.set_xlabel(xlabel if p == len(patterns) - 1 else "")
                 ax.set_xticks(sorted(cells[axis].unique()))
-                if column == "success_rate":
+                if m.summary == RATE:
                     ax.set_ylim(-0.03, 1.03)
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6))
     fig.suptitle(

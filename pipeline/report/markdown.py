@@ -11,21 +11,18 @@ from pipeline.report.stats import BASE_SEED, N_BOOT
 from pipeline.report.tables import (
     ALL_SEEDS_COLUMNS,
     CENSORED_COLUMNS,
-    DIFF_PATH,
     DIFF_RMST,
-    DIFF_STEPS,
     DIFF_SUCCESS,
+    MEANS,
     PAIRED_COLUMNS,
+    RATES,
     SUMMARY_COLUMNS,
+    difference,
 )
 
 HEADERS = {
-    DIFF_STEPS: "steps: baseline − proposed",
-    f"{DIFF_STEPS}_lo": "lo",
-    f"{DIFF_STEPS}_hi": "hi",
-    DIFF_PATH: "path: baseline − proposed",
-    f"{DIFF_PATH}_lo": "lo",
-    f"{DIFF_PATH}_hi": "hi",
+    **{difference(m): f"{m.column}: baseline − proposed" for m in MEANS},
+    **{f"{difference(m)}_{end}": end for m in MEANS for end in ("lo", "hi")},
     DIFF_SUCCESS: "success: baseline − proposed",
     f"{DIFF_SUCCESS}_lo": "lo",
     f"{DIFF_SUCCESS}_hi": "hi",
@@ -35,6 +32,9 @@ HEADERS = {
     "success_halfwidth": "success ± (achieved)",
     "rmst_halfwidth": "RMST ± / RMST (achieved)",
 }
+# Columns shown to 3 places (rates and their differences) and to 1 (means, RMST, times).
+RATE_PREFIXES = tuple(m.column for m in RATES)
+MEAN_PREFIXES = (*(m.column for m in MEANS), "rmst", "tts")
 METHOD = f"""\
 - **Success rate**: successes / trials, with the 95% Wilson score interval
   (`scipy.stats.binomtest(k, n).proportion_ci(method="wilson")`, no continuity correction).
@@ -124,18 +124,18 @@ def sectioned(table: pd.DataFrame, level: str = "###") -> str:
 
 
 def format_cell(column: str, value) -> str:
-    """A table cell as text: NaN blank, rates to 3 places, steps and paths to 1."""
+    """A table cell as text: NaN blank, rates to 3 places, means (steps, paths, ...) to 1."""
     return _cell(column, value)
 
 
 def _cell(column: str, value) -> str:
     if isinstance(value, float) and math.isnan(value):
         return ""
-    if column.startswith("success") or column == "rmst_halfwidth":
+    if column.startswith(RATE_PREFIXES) or column == "rmst_halfwidth":
         return f"{value:.3f}"
     if column == "mcnemar_p":
         return f"{value:.2g}"
-    if column.startswith(("steps", "path", "rmst", "tts")):
+    if column.startswith(MEAN_PREFIXES):
         return f"{value:.1f}"
     if isinstance(value, float):
         return f"{value:g}"

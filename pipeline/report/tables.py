@@ -1,10 +1,11 @@
 """The report's numbers: one summary row per cell, and the paired baseline-vs-proposed table.
 
 A cell is algo x pattern x M x model_version x every parameter column that varies among
-the trials given (trials of different model versions are never pooled). Completion steps
-and path length are summarised over successful trials only (Section 4.3); the restricted
-mean time to success (RMST) and the median time to success use every trial, a failure
-censored at max_steps (:mod:`pipeline.report.survival`).
+the trials given (trials of different model versions are never pooled). Each metric is
+summarised as its row of :data:`shepherding.results.METRICS` says: a rate with its Wilson
+interval, or a mean over successful trials only (Section 4.3) with a bootstrap interval;
+the restricted mean time to success (RMST) and the median time to success use every
+trial, a failure censored at max_steps (:mod:`pipeline.report.survival`).
 """
 
 from __future__ import annotations
@@ -18,23 +19,33 @@ from pipeline.report.survival import capped_times, rmst_summary
 from pipeline.trial_rows import param_columns
 from shepherding import ALGORITHMS, PATTERNS, Params
 from shepherding.algorithms import BASELINE, UNREAD_VALUES
+from shepherding.results import MEAN, MEAN_MEDIAN, RATE, Metric, metric, summarised
 
 PARAM_COLUMNS = tuple(param_columns(Params()))
 CELL_KEYS = ("algo", "pattern", "M", "model_version")
-PAPER_COLUMNS = (
-    "n_trials",
-    "n_success",
-    "success_rate",
-    "success_lo",
-    "success_hi",
-    "steps_mean",
-    "steps_lo",
-    "steps_hi",
-    "steps_median",
-    "path_mean",
-    "path_lo",
-    "path_hi",
-)
+RATES = summarised(RATE)
+MEANS = summarised(MEAN, MEAN_MEDIAN)  # over successes, sharing one bootstrap resample
+
+
+def value_column(m: Metric) -> str:
+    """The summary column holding a metric's estimate (its rate or its mean)."""
+    return f"{m.column}_rate" if m.summary == RATE else f"{m.column}_mean"
+
+
+def summary_columns(m: Metric) -> tuple[str, ...]:
+    """A summarised metric's columns in summary.csv, e.g. steps_mean, _lo, _hi, _median."""
+    if m.summary == RATE:
+        return (f"n_{m.column}", value_column(m), f"{m.column}_lo", f"{m.column}_hi")
+    median = (f"{m.column}_median",) if m.summary == MEAN_MEDIAN else ()
+    return (value_column(m), f"{m.column}_lo", f"{m.column}_hi", *median)
+
+
+def difference(m: Metric) -> str:
+    """The paired table's column of a mean metric's difference, baseline minus reference."""
+    return f"{m.column}_base_minus_prop"
+
+
+METRIC_COLUMNS = ("n_trials", *(c for m in summarised() for c in summary_columns(m)))
 CENSORED_COLUMNS = (
     "rmst",
     "rmst_lo",
@@ -43,8 +54,8 @@ CENSORED_COLUMNS = (
     "success_halfwidth",
     "rmst_halfwidth",
 )
-SUMMARY_COLUMNS = PAPER_COLUMNS + CENSORED_COLUMNS
-DIFF_STEPS, DIFF_PATH = "steps_base_minus_prop", "path_base_minus_prop"
+SUMMARY_COLUMNS = METRIC_COLUMNS + CENSORED_COLUMNS
+DIFF_STEPS, DIFF_PATH = difference(metric("steps")), difference(metric("path_length"))
 DIFF_SUCCESS, DIFF_RMST = "success_base_minus_prop", "rmst_base_minus_prop"
 BOTH_SOLVED_COLUMNS = (
     "n_paired",
@@ -52,12 +63,7 @@ BOTH_SOLVED_COLUMNS = (
     "only_proposed",
     "only_baseline",
     "neither",
-    DIFF_STEPS,
-    f"{DIFF_STEPS}_lo",
-    f"{DIFF_STEPS}_hi",
-    DIFF_PATH,
-    f"{DIFF_PATH}_lo",
-    f"{DIFF_PATH}_hi",
+    *(f"{difference(m)}{end}" for m in MEANS for end in ("", "_lo", "_hi")),
 )
 ALL_SEEDS_COLUMNS = (
     DIFF_SUCCESS,
@@ -81,34 +87,54 @@ def cell_columns(trials: pd.DataFrame) -> list[str]:
 
 
 def summarise(trials: pd.DataFrame) -> pd.DataFrame:
-    """One row per cell: counts, success rate with its Wilson interval, and mean (with
-    bootstrap interval) and median completion steps and mean path length over successes;
-    then RMST with its interval, the median time to success, and the achieved
-    half-widths: of the success interval, and of the RMST interval relative to RMST."""
+    """One row per cell: the trial count, then each summarised metric as its row of
+    METRICS says (success rate with its Wilson interval; mean completion steps with
+    bootstrap interval and median, and mean path length, over successes); then RMST with
+    its interval, the median time to success, and the achieved half-widths: of the
+    success interval, and of the RMST interval relative to RMST."""
     keys = cell_columns(trials)
     rows = []
     for values, cell in canonical(trials).groupby(keys, sort=False):
-        n, k = len(cell), int(cell["success"].sum())
-        won = cell.loc[cell["success"], ["steps", "path_length"]].to_numpy(dtype=float)
         label = _label("summary", keys, values)
-        success_ci = wilson_interval(k, n)
+        summaries = {**_rates(cell), **_over_successes(cell, label)}
+        success_ci = summaries["success"][-2:]
         rmst, lo, hi, median = rmst_summary(
             cell["steps"], cell["success"], _max_steps(cell), rng_for(f"rmst|{label}")
         )
         halfwidths = ((success_ci[1] - success_ci[0]) / 2, (hi - lo) / 2 / rmst)
         rows.append(
-            [*values, n, k, k / n, *success_ci, *_over_successes(won, label)]
+            [*values, len(cell), *(v for m in summarised() for v in summaries[m.name])]
             + [rmst, lo, hi, median, *halfwidths]
         )
     return ordered(pd.DataFrame(rows, columns=[*keys, *SUMMARY_COLUMNS]), keys)
 
 
-def _over_successes(won: np.ndarray, label: str) -> tuple:
-    """(steps mean, lo, hi, median, path mean, lo, hi) of the successful trials [k, 2]."""
+def _rates(cell: pd.DataFrame) -> dict:
+    """{name: (k, k / n, Wilson lo, hi)} per rate metric of the cell's n trials; blank
+    when a trial lacks the metric (stored before it existed)."""
+    summaries = {}
+    for m in RATES:
+        if cell[m.name].isna().any():
+            summaries[m.name] = (np.nan,) * 4
+            continue
+        n, k = len(cell), int(cell[m.name].sum())
+        summaries[m.name] = (k, k / n, *wilson_interval(k, n))
+    return summaries
+
+
+def _over_successes(cell: pd.DataFrame, label: str) -> dict:
+    """{name: (mean, lo, hi[, median])} per mean metric, over the cell's successful
+    trials, all metrics from one bootstrap resample of those trials; blank where a trial
+    lacks the metric."""
+    won = cell.loc[cell["success"], [m.name for m in MEANS]].to_numpy(dtype=float)
     lo, hi = bootstrap_mean_ci(won, rng_for(label))
-    mean = won.mean(axis=0) if len(won) else np.full(2, np.nan)
-    median = float(np.median(won[:, 0])) if len(won) else np.nan
-    return mean[0], lo[0], hi[0], median, mean[1], lo[1], hi[1]
+    mean = won.mean(axis=0) if len(won) else np.full(len(MEANS), np.nan)
+    summaries = {}
+    for i, m in enumerate(MEANS):
+        summaries[m.name] = (mean[i], lo[i], hi[i])
+        if m.summary == MEAN_MEDIAN:
+            summaries[m.name] += (float(np.median(won[:, i])) if len(won) else np.nan,)
+    return summaries
 
 
 def _max_steps(cell: pd.DataFrame) -> float:
@@ -121,11 +147,11 @@ def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
     """For each other algorithm ("baseline") vs ``reference`` (``baseline=`` of the
     report, default ``proposed``; the ``_proposed`` columns are its side), per pattern x M
     x model_version x other varying parameters: seeds stored for both, how many each
-    solved, and the mean paired difference (baseline minus reference) over seeds both
-    solved, with bootstrap intervals. Over every paired seed: the difference in success
-    rate with Newcombe's paired interval and McNemar's exact p, and the mean paired
-    difference of the capped times min(T, max_steps) (the RMST difference) with a paired
-    bootstrap interval over seeds.
+    solved, and, per mean metric of METRICS, the mean paired difference (baseline minus
+    reference) over seeds both solved, with bootstrap intervals. Over every paired seed:
+    the difference in success rate with Newcombe's paired interval and McNemar's exact
+    p, and the mean paired difference of the capped times min(T, max_steps) (the RMST
+    difference) with a paired bootstrap interval over seeds.
 
     The fields only some algorithms read (alpha, theta, the OTS pair) are not matched
     on: a trial stores them at a fixed value when it does not read them. One that varies
@@ -135,7 +161,7 @@ def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
     own = [c for c in varying if c in UNREAD_VALUES]
     other = [c for c in varying if c not in UNREAD_VALUES]
     match = ["pattern", "M", "model_version", *other, "seed"]
-    measures = [*own, "success", "steps", "path_length", "capped"]
+    measures = [*own, "success", *(m.name for m in MEANS), "capped"]
     capped = capped_times(trials["steps"], trials["success"], trials["max_steps"])
     trials = trials.assign(capped=capped)
     prop = trials[trials["algo"] == reference][match + measures]
@@ -153,16 +179,16 @@ def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
     for values, cell in both.sort_values("seed", kind="stable").groupby(keys, sort=False):
         sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
         ok = sb & sp
-        diff = np.column_stack([_diff(cell, "steps"), _diff(cell, "path_length")])[ok]
+        diff = np.column_stack([_diff(cell, m.name) for m in MEANS])[ok]
         label = _label("paired", keys, values)
         lo, hi = bootstrap_mean_ci(diff, rng_for(label))
-        mean = diff.mean(axis=0) if ok.any() else np.full(2, np.nan)
+        mean = diff.mean(axis=0) if ok.any() else np.full(len(MEANS), np.nan)
         counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
         n, a, c, b, d = map(int, counts)
         rmst_diff = _diff(cell, "capped")
         (rmst_lo,), (rmst_hi,) = bootstrap_mean_ci(rmst_diff, rng_for(f"rmst|{label}"))
         rows.append(
-            [*values, n, a, c, b, d, mean[0], lo[0], hi[0], mean[1], lo[1], hi[1]]
+            [*values, n, a, c, b, d, *np.column_stack([mean, lo, hi]).ravel()]
             + [*newcombe_paired_interval(a, b, c, d), mcnemar_exact_p(b, c)]
             + [rmst_diff.mean(), rmst_lo, rmst_hi]
         )
