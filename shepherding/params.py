@@ -17,14 +17,36 @@ from dataclasses import dataclass
 MODEL_VERSION = 1
 
 FAULT_MODES = ("freeze", "remove")
-# The extension fields and the values at which they change nothing (the paper's model).
-# A trial's identity leaves them out at these values, so plain trials keep their keys.
-EXTENSION_DEFAULTS = {
-    "fault_count": 0,
-    "fault_step": 100,
-    "fault_mode": "freeze",
-    "noise_sigma": 0.0,
-}
+# Every float field must be >= 0 (a few > 0, see Params.__post_init__) but these.
+SIGNED: tuple[str, ...] = ()
+# The fields every trial key holds: the model's when keys were first defined. Do not add
+# to this list. Every field added since is an extension (EXTENSION_DEFAULTS, below).
+KEYED_FIELDS = (
+    "N",
+    "sheep_radius",
+    "c1",
+    "c2",
+    "c3",
+    "c4",
+    "r",
+    "goal",
+    "goal_radius",
+    "r_floor",
+    "d1",
+    "d2",
+    "d3",
+    "d4",
+    "r_shepherd",
+    "alpha",
+    "theta",
+    "ots_radius",
+    "ots_offset",
+    "alignment_sign",
+    "max_steps",
+    "placement_distance",
+    "placement_spread",
+    "ring_jitter",
+)
 
 
 @dataclass(frozen=True)
@@ -91,8 +113,6 @@ class Params:
         for name in ("fault_count", "fault_step"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be >= 0")
-        if self.noise_sigma < 0:
-            raise ValueError(f"noise_sigma={self.noise_sigma} is not allowed: must be >= 0")
         if self.fault_count == 0:  # no one fails: when and how mean nothing
             object.__setattr__(self, "fault_step", EXTENSION_DEFAULTS["fault_step"])
             object.__setattr__(self, "fault_mode", EXTENSION_DEFAULTS["fault_mode"])
@@ -107,25 +127,8 @@ class Params:
         for name in ("sheep_radius", "r", "goal_radius", "r_floor", "r_shepherd"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be > 0")
-        nonnegative = (
-            "c1",
-            "c2",
-            "c3",
-            "c4",
-            "d1",
-            "d2",
-            "d3",
-            "d4",
-            "alpha",
-            "theta",
-            "ots_radius",
-            "ots_offset",
-            "placement_distance",
-            "placement_spread",
-            "ring_jitter",
-        )
-        for name in nonnegative:
-            if getattr(self, name) < 0:
+        for name in (f.name for f in dataclasses.fields(self) if f.type == "float"):
+            if name not in SIGNED and getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)} is not allowed: must be >= 0")
 
     def replace(self, **changes) -> Params:
@@ -154,6 +157,15 @@ class Params:
     def noisy(self) -> bool:
         """Whether the shepherds' observations carry noise."""
         return self.noise_sigma > 0
+
+
+# The extension fields (every one not in KEYED_FIELDS) at their defaults, the values at
+# which they change nothing (the paper's model): a trial's identity leaves them out at
+# these values, so trials stored before a field existed keep their keys, and a stored
+# file that lacks its column is read at its default (pipeline.store).
+EXTENSION_DEFAULTS = {
+    f.name: f.default for f in dataclasses.fields(Params) if f.name not in KEYED_FIELDS
+}
 
 
 def _coerce(name: str, value, kind: str):

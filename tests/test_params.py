@@ -11,7 +11,7 @@ import pytest
 
 from shepherding import ALGORITHMS, PATTERNS, Params, simulate
 from shepherding.choices import check_trial
-from shepherding.params import EXTENSION_DEFAULTS
+from shepherding.params import EXTENSION_DEFAULTS, KEYED_FIELDS
 
 # the module that defines simulate (looked up from the function, whatever the module is called)
 simulate_module = sys.modules[simulate.__module__]
@@ -49,6 +49,7 @@ def test_defaults_are_the_papers():
     # the robustness extensions default to "off": the paper's model, and its identity
     assert Params().as_dict() == PAPER | EXTENSION_DEFAULTS
     assert set(PAPER) | set(EXTENSION_DEFAULTS) == {f.name for f in dataclasses.fields(Params)}
+    assert set(KEYED_FIELDS) == set(PAPER)  # a field added later is an extension
     assert Params().identity() == PAPER
 
 
