@@ -6,7 +6,8 @@
 A change to the model that alters any pinned trial fails tests/test_golden.py until
 ``shepherding.params.MODEL_VERSION`` is bumped (so stored trials of the old model are
 never reused) and the goldens are regenerated; regenerating refuses to pin different
-results under an unchanged MODEL_VERSION. Trials run as the sweep runs them
+results under an unchanged MODEL_VERSION (new cases, such as a new built-in algorithm's,
+are pinned without a bump). Trials run as the sweep runs them
 (:func:`pipeline.trial_rows.trial_row`): every algorithm, placement and robustness
 option; the trial key is pinned too.
 """
@@ -76,17 +77,33 @@ def load() -> dict:
     return json.loads(GOLDEN_FILE.read_text())
 
 
-def differences(stored: list[dict], now: list[dict]) -> list[str]:
+def _case(trial: dict) -> tuple:
+    params = json.dumps(trial["params"], sort_keys=True)
+    return (trial["algo"], trial["pattern"], trial["M"], trial["seed"], params)
+
+
+def changed(stored: list[dict], now: list[dict]) -> list[str]:
     """One line per pinned trial whose result (or key) is no longer what was pinned."""
-    lines = [f"{len(stored)} pinned trials, {len(now)} computed"] if len(stored) != len(now) else []
-    for old, new in zip(stored, now, strict=False):
-        if old != new:
-            changed = [k for k in old if old[k] != new.get(k)]
+    computed = {_case(t): t for t in now}
+    lines = []
+    for old in stored:
+        new = computed.get(_case(old))
+        if new is not None and old != new:
+            keys = [k for k in old if old[k] != new[k]]
             lines.append(
                 f"{old['algo']} {old['pattern']} M={old['M']} seed={old['seed']} "
-                f"{old['params']}: {', '.join(f'{k} {old[k]} -> {new[k]}' for k in changed)}"
+                f"{old['params']}: {', '.join(f'{k} {old[k]} -> {new[k]}' for k in keys)}"
             )
     return lines
+
+
+def differences(stored: list[dict], now: list[dict]) -> list[str]:
+    """:func:`changed`, and one line per case pinned or computed on one side only (e.g.
+    a new built-in algorithm's: pinning those needs no bump)."""
+    pinned, computed = {_case(t) for t in stored}, {_case(t) for t in now}
+    new = [f"{' '.join(map(str, c))}: not pinned yet (--regenerate)" for c in computed - pinned]
+    gone = [f"{' '.join(map(str, c))}: pinned but no longer a case" for c in pinned - computed]
+    return changed(stored, now) + sorted(new) + sorted(gone)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,11 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     now = compute()
     stored = load() if GOLDEN_FILE.exists() else None
     if args.regenerate:
-        if (
-            stored
-            and stored["model_version"] == MODEL_VERSION
-            and differences(stored["trials"], now)
-        ):
+        if stored and stored["model_version"] == MODEL_VERSION and changed(stored["trials"], now):
             print(
                 f"refusing: results differ under the same MODEL_VERSION {MODEL_VERSION}; "
                 "bump MODEL_VERSION in shepherding/params.py first",

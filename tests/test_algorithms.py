@@ -25,14 +25,14 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_each_algorithm_reads_what_the_paper_says():
-    reads = {name: set(row.reads) for name, row in BUILT_IN.items()}
-    assert reads == {
+    paper = {
         "proposed": {"alpha"},
         "fat": set(),
         "fat_occ": {"theta"},
         "ots": {"ots_radius", "ots_offset"},
         "ots_strombom": {"ots_radius", "ots_offset"},
     }
+    assert {name: set(BUILT_IN[name].reads) for name in paper} == paper
     assert set(UNREAD_VALUES) <= {f.name for f in dataclasses.fields(Params)}
     assert [lookup(name).name for name in ALGORITHMS] == list(ALGORITHMS)
 
