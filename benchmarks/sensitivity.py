@@ -36,6 +36,7 @@ from pipeline.report.sensitivity import section
 from pipeline.sensitivity import CONF_DIR, Study, make_design, study_dir, trial_specs, write_study
 from pipeline.trial_rows import param_columns
 from shepherding import MODEL_VERSION, Params, simulate
+from shepherding.results import METRICS
 
 FULL_MS, PATTERNS, CORES = (3, 10), ("bottom_left", "top_right", "surrounding"), 2
 RUN_TARGET_S, REPORT_TARGET_S = 30 * 60, 60
@@ -126,6 +127,7 @@ def write_cost(n: int) -> float:
         start = time.process_time()
         for spec in specs:
             row = {
+                **dict.fromkeys(m.name for m in METRICS),  # any other metric: blank
                 "algo": spec.algo,
                 "pattern": spec.pattern,
                 "M": spec.M,

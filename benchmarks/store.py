@@ -32,6 +32,7 @@ import numpy as np
 from pipeline import compact, store
 from pipeline.trial_rows import param_columns
 from shepherding import MODEL_VERSION, Params
+from shepherding.results import METRICS
 
 ALGOS = ("proposed", "fat", "fat_occ", "ots", "ots_strombom")
 MS = (1, 3, 5, 10)
@@ -65,6 +66,7 @@ def job_rows(job: int, rng: np.random.Generator) -> list[dict]:
         for seed in range(SEEDS):
             rows.append(
                 {
+                    **dict.fromkeys(m.name for m in METRICS),  # any other metric: blank
                     "algo": algo,
                     "pattern": pattern,
                     "M": M,

@@ -128,7 +128,7 @@ def test_a_new_metric_row_reaches_the_store_summary_tables_and_fig2(tmp_path, mo
     assert report.returncode == 0, report.stderr
     summary = pd.read_csv(out / "summary.csv")
     columns = list(summary.columns)
-    at = columns.index("path_hi") + 1
+    at = columns.index("rmst") - 3  # the last metric's columns, before the censored ones
     assert columns[at : at + 4] == ["mean_speed_mean", "mean_speed_lo", "mean_speed_hi", "rmst"]
     for algo in ("proposed", "fat"):
         won = added[(added["algo"] == algo) & added["success"]]
@@ -147,7 +147,7 @@ def test_a_new_metric_row_reaches_the_store_summary_tables_and_fig2(tmp_path, mo
 
     text = (out / "summary.md").read_text()
     assert "Damaged trial files skipped: **0**" in text
-    assert "| path_hi | mean_speed_mean | mean_speed_lo | mean_speed_hi |" in text
+    assert "_hi | mean_speed_mean | mean_speed_lo | mean_speed_hi |" in text
     assert "| mean_speed: baseline − proposed | lo | hi |" in text
 
     axes = drawn_fig2(summary, tmp_path / "fig2.png", monkeypatch)
@@ -164,4 +164,4 @@ def test_a_new_metric_row_reaches_the_store_summary_tables_and_fig2(tmp_path, mo
     assert len(three) == len(titles) - 1
     # The CLI drew the new panel too: one more column of panels, as wide as the others.
     ratio = png_width(out / "fig2_performance.png") / png_width(tmp_path / "fig2-without.png")
-    assert ratio == pytest.approx(4 / 3, rel=0.1)
+    assert ratio == pytest.approx(len(titles) / len(three), rel=0.1)

@@ -14,9 +14,10 @@ import pytest
 
 from pipeline import store
 from pipeline.report.cli import load, main, parse_args
-from pipeline.report.tables import DIFF_PATH, DIFF_STEPS
+from pipeline.report.tables import DIFF_PATH, DIFF_STEPS, MEANS, summary_columns
 from pipeline.trial_rows import TrialSpec, param_columns, trial_row
 from shepherding import MODEL_VERSION, Params
+from shepherding.results import METRICS
 
 PROVENANCE = {"package_version": "test", "git_commit": None}
 
@@ -49,6 +50,7 @@ def synthetic_row(algo, pattern, M, seed, success, steps, path, **changes) -> di
     params = Params(alpha=1.0 if algo == "proposed" else 0.0).replace(**changes)
     spec = TrialSpec(algo, pattern, M, seed, params)
     return {
+        **dict.fromkeys(m.name for m in METRICS),  # any other metric: blank
         "algo": algo,
         "pattern": pattern,
         "M": M,
@@ -145,7 +147,8 @@ def test_no_success_cell_is_blank_not_zero(built):
         for line in (out / "summary.md").read_text().splitlines()
         if line.startswith("| fat | top_right | 1 |")
     )
-    assert row.endswith("| 0.000 | 0.000 | 0.490 |  |  |  |  |  |  |  |")
+    blank = sum(len(summary_columns(m)) for m in MEANS)  # every mean metric: 7 today
+    assert row.endswith("| 0.000 | 0.000 | 0.490 |" + "  |" * blank)
 
 
 def test_paired_difference_by_hand(built):

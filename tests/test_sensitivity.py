@@ -32,6 +32,7 @@ from pipeline.sensitivity import (
 )
 from pipeline.trial_rows import param_columns
 from shepherding import MODEL_VERSION, Params
+from shepherding.results import METRICS
 from tests.cli import ran_counts, run_cli
 
 # Ishigami (a = 7, b = 0.1) on x in [-pi, pi]^3: S1 and ST worked out analytically
@@ -83,6 +84,7 @@ def store_rows(results, rows: list[dict]) -> None:
 def synthetic_row(spec, path_length: float, steps: int, success: bool) -> dict:
     """A schema-valid stored row for ``spec`` with the given results."""
     return {
+        **dict.fromkeys(m.name for m in METRICS),  # any other metric: blank
         "algo": spec.algo,
         "pattern": spec.pattern,
         "M": spec.M,
