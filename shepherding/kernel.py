@@ -91,6 +91,8 @@ _REACH_MARGIN = 1.0 + 1e-9
 # Occlusion tests whose cosine lies within this of cos(theta) (a bearing gap within
 # about 1e-9 / sin(theta) of theta) are decided by the reference's own atan2 formula.
 _GAP_GUARD = 1e-9
+# "No distance table": each view's distances are computed where they are needed.
+_NO_TABLE = np.empty((0, 0))
 
 
 def pack_model(params: Params) -> np.ndarray:
@@ -175,9 +177,10 @@ def _numpy_sum(values, n):
 
 
 @njit(cache=True)
-def sheep_work(N):
+def sheep_work(N, M):
     """Scratch for sheep_moves: (heading, separation, alignment, cohesion, repulsion
-    sums [N, 2], neighbour counts [N], shepherd counts [N], the neighbour grid)."""
+    sums [N, 2], neighbour counts [N], shepherd counts [N], the neighbour grid, the
+    sheep-shepherd distances [M, N])."""
     return (
         np.empty((N, 2)),
         np.empty((N, 2)),
@@ -187,7 +190,21 @@ def sheep_work(N):
         np.empty(N, np.int64),
         np.empty(N, np.int64),
         grid_work(N),
+        np.empty((M, N)),
     )
+
+
+@njit(cache=True, error_model="numpy")
+def sheep_shepherd_distances(sheep, shepherds, table):
+    """table[k, j] = |p_j - q_k| [M, N]: the pairs behind both M_i (within r) and
+    N'_k (within r'), computed once a step for both (|q - p| and |p - q| are the same
+    bits). The loop has no branch, so its square roots vectorise."""
+    for k in range(shepherds.shape[0]):
+        qx, qy = shepherds[k, 0], shepherds[k, 1]
+        row = table[k]
+        for j in range(sheep.shape[0]):
+            dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+            row[j] = math.sqrt(dx * dx + dy * dy)
 
 
 @njit(cache=True, error_model="numpy")
@@ -199,9 +216,10 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     reach sheep i and j in increasing partner index, the reference's order, and
     psi(-x) = -psi(x) exactly. Below GRID_MIN_N sheep every j > i is tried; from there
     :func:`shepherding.kernel_grid.grid_pair_sums` takes the candidates from a grid.
-    work: from sheep_work(N).
+    work: from sheep_work(N, M); its distance table is left holding
+    :func:`sheep_shepherd_distances` of these positions, for the shepherds' N'_k.
     """
-    heading, sep, ali, coh, rep, count, rep_count, grid = work
+    heading, sep, ali, coh, rep, count, rep_count, grid, to_shepherds = work
     N, M = sheep.shape[0], shepherds.shape[0]
     r, r_floor, sign = model[R], model[R_FLOOR], model[ALIGNMENT_SIGN]
     reach2 = r * r * _REACH_MARGIN
@@ -244,16 +262,15 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
                 ali[j, 1] += heading[i, 1]
                 count[i] += 1
                 count[j] += 1
-    for i in range(N):
-        for ell in range(M):
-            if not present[ell]:
-                continue
-            dx, dy = shepherds[ell, 0] - sheep[i, 0], shepherds[ell, 1] - sheep[i, 1]
-            d2 = dx * dx + dy * dy
-            if d2 >= reach2:
-                continue
-            d = math.sqrt(d2)
+    sheep_shepherd_distances(sheep, shepherds, to_shepherds)
+    for ell in range(M):  # ell increasing for every sheep: the reference's order
+        if not present[ell]:
+            continue
+        qx, qy, row = shepherds[ell, 0], shepherds[ell, 1], to_shepherds[ell]
+        for i in range(N):
+            d = row[i]
             if 0.0 < d < r:  # M_i(t)
+                dx, dy = qx - sheep[i, 0], qy - sheep[i, 1]
                 scale = _psi_scale(d, r_floor)
                 rep[i, 0] += dx / scale
                 rep[i, 1] += dy / scale
@@ -273,20 +290,33 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
 
 
 @njit(cache=True)
-def shepherd_work(N):
+def shepherd_work(N, M=1):
     """Scratch for the shepherd functions, [N] each: (to_goal, seen, distance, and for
-    FAT-OCC visiting order, sort keys / unit offsets x, unit offsets y, kept list,
-    kept flags)."""
+    FAT-OCC sheep by distance (a permutation), unit offsets x, unit offsets y, kept
+    list, kept flags), then every shepherd's own sheep by distance [M, N], kept from
+    step to step so that each step's sort starts nearly sorted."""
+    by_distance = np.empty((M, N), np.int64)
+    for k in range(M):
+        by_distance[k] = np.arange(N)
     return (
         np.empty(N),
         np.empty(N, np.int64),
         np.empty(N),
-        np.empty(N, np.int64),
+        np.arange(N),
         np.empty(N),
         np.empty(N),
         np.empty(N, np.int64),
         np.empty(N, np.bool_),
+        by_distance,
     )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _distances_from(sheep, qx, qy, distance):
+    """distance[j] = |p_j - q| for every sheep of a view (a loop that vectorises)."""
+    for j in range(sheep.shape[0]):
+        dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+        distance[j] = math.sqrt(dx * dx + dy * dy)
 
 
 @njit(cache=True)
@@ -337,9 +367,9 @@ def _prepare(rule, sheep, model, to_goal):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _target(rule, sheep, qx, qy, point, model, to_goal):
+def _target(rule, sheep, qx, qy, point, model, to_goal, distance):
     """xi_k of the shepherd at (qx, qy): (x, y, has_target), given :func:`_prepare`'s
-    point and to_goal for this view of the sheep.
+    point and to_goal for this view of the sheep, and distance[j] = |p_j - q_k|.
 
     proposed / fat / fat_occ: argmax over N'_k(t) of |p_j - x_g| - alpha |p_j - q_k|,
     Eq. (3), with alpha = 0 for FAT; lowest index on ties; no target if N'_k is empty.
@@ -351,8 +381,7 @@ def _target(rule, sheep, qx, qy, point, model, to_goal):
     r_shepherd = model[R_SHEPHERD]
     best, best_score = -1, -math.inf
     for j in range(sheep.shape[0]):
-        dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
-        d = math.sqrt(dx * dx + dy * dy)
+        d = distance[j]
         if 0.0 < d < r_shepherd:  # N'_k(t)
             score = to_goal[j] - alpha * d
             if score > best_score:
@@ -362,17 +391,22 @@ def _target(rule, sheep, qx, qy, point, model, to_goal):
 
 
 @njit(cache=True, error_model="numpy")
-def _rank_order(keys, items, n, order):
-    """order[:n] = items[:n] sorted by keys[:n], equal keys keeping their order: each
-    item's rank is counted (O(n^2) comparisons without a branch, which vectorise; for
-    the few dozen sheep a shepherd sees, faster than a sort's unpredictable branches)."""
-    for a in range(n):
-        key, rank = keys[a], 0
-        for b in range(n):
-            rank += keys[b] < key
-        for b in range(a):
-            rank += keys[b] == key
-        order[rank] = items[a]
+def _sort_by_distance(order, distance):
+    """Insertion-sort the permutation order [N] by (distance[j], j), a NaN counting as
+    +inf: the unique order NumPy's stable argsort gives, whatever order it starts in,
+    and about linear from the last step's order (sheep move little in a step)."""
+    for m in range(1, order.shape[0]):
+        j = order[m]
+        d = distance[j] if distance[j] < math.inf else math.inf
+        slot = m
+        while slot > 0:
+            ell = order[slot - 1]
+            e = distance[ell] if distance[ell] < math.inf else math.inf
+            if e < d or (e == d and ell < j):
+                break
+            order[slot] = ell
+            slot -= 1
+        order[slot] = j
 
 
 @njit(cache=True, error_model="numpy")
@@ -386,8 +420,10 @@ def _reference_gap(ax, ay, bx, by):
 def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     """N'_k,occ of FAT-OCC (Section 4.2.3) for the shepherd at (qx, qy): sets kept[j].
 
-    work's seen[:n_seen] lists N'_k in increasing index and distance[j] = |p_j - q_k|.
-    Visit them nearest first (stable on ties) and keep one iff its bearing
+    work's distance[j] = |p_j - q_k| for every sheep, of which n_seen are in N'_k
+    (0 < distance < r'). Visit those nearest first (lowest index on ties, the
+    reference's stable sort: work's permutation of the sheep is sorted by distance, and
+    N'_k is the n_seen after those at distance 0) and keep one iff its bearing
     atan2(p_j - q_k) differs by more than theta, wrapped into [-pi, pi], from that of
     every sheep kept so far. The wrapped gap is the angle between the unit offsets, so
     for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
@@ -399,11 +435,12 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     sends it through the pair-by-pair tests. The same sets, with few mispredicted
     branches (which, not arithmetic, were FAT-OCC's cost).
     """
-    _, seen, distance, order, unit_x, unit_y, kept_list, kept = work
-    for m in range(n_seen):
-        unit_x[m] = distance[seen[m]]  # the sort keys, contiguous for _rank_order
-        kept[seen[m]] = False
-    _rank_order(unit_x, seen, n_seen, order)
+    _, _, distance, by_distance, unit_x, unit_y, kept_list, kept = work[:8]
+    _sort_by_distance(by_distance, distance)
+    first = 0
+    while first < by_distance.shape[0] and distance[by_distance[first]] == 0.0:
+        first += 1
+    order = by_distance[first : first + n_seen]
     for m in range(n_seen):  # unit offsets in visiting order
         j = order[m]
         unit_x[m] = (sheep[j, 0] - qx) / distance[j]
@@ -433,39 +470,34 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
                 if not _reference_gap(ax, ay, bx, by) > theta:
                     hidden += 1
                     break
-        if hidden == 0:
-            kept[j] = True
-            kept_list[n_kept] = j
-            unit_x[n_kept], unit_y[n_kept] = jx, jy
-            n_kept += 1
+        visible = hidden == 0  # kept without a branch: slot n_kept <= m is free
+        kept[j] = visible
+        kept_list[n_kept] = j
+        unit_x[n_kept], unit_y[n_kept] = jx, jy
+        n_kept += visible
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _keep_distance(sheep, qx, qy, model, occluded, work):
-    """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4)."""
-    _, seen, distance, _, _, _, _, kept = work
+def _keep_distance(sheep, k, qx, qy, model, occluded, work):
+    """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4), of
+    shepherd k at (qx, qy); work's distance[j] = |p_j - q_k| for every j on entry."""
+    to_goal, seen, distance, _, unit_x, unit_y, kept_list, kept, by_distance = work
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
-    reach2 = r_shepherd * r_shepherd * _REACH_MARGIN
-    n_seen = 0
-    for j in range(N):
-        dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
-        d2 = dx * dx + dy * dy
-        if d2 >= reach2:
-            continue
-        d = math.sqrt(d2)
-        if 0.0 < d < r_shepherd:  # N'_k(t)
-            seen[n_seen] = j
-            distance[j] = d
-            n_seen += 1
     if occluded:
-        occlusion_visible(sheep, qx, qy, n_seen, model[THETA], work)
+        n_seen = 0
+        for j in range(N):  # |N'_k(t)|
+            n_seen += 0.0 < distance[j] < r_shepherd
+        own = (to_goal, seen, distance, by_distance[k], unit_x, unit_y, kept_list, kept)
+        occlusion_visible(sheep, qx, qy, n_seen, model[THETA], own)
     sx, sy, n = 0.0, 0.0, 0
-    for m in range(n_seen):
-        j = seen[m]
+    for j in range(N):
+        d = distance[j]
+        if not (0.0 < d < r_shepherd):  # N'_k(t)
+            continue
         if occluded and not kept[j]:
             continue
-        scale = _psi_scale(distance[j], r_floor)
+        scale = _psi_scale(d, r_floor)
         sx += (sheep[j, 0] - qx) / scale
         sy += (sheep[j, 1] - qy) / scale
         n += 1
@@ -508,15 +540,21 @@ def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work):
+def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, distances):
     """v_k = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 of shepherd k from a view (sheep,
-    shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point."""
+    shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point;
+    distances[k] = |p_j - q_k| of this view, or distances empty: computed here."""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
-    tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0])
+    distance = work[2]
+    if distances.shape[0] > 0:
+        distance[:] = distances[k]
+    else:
+        _distances_from(sheep, qx, qy, distance)
+    tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0], distance)
     v1x, v1y = 0.0, 0.0
     if has_target:
         v1x, v1y = _phi(tx - qx, ty - qy)
-    v2x, v2y = _keep_distance(sheep, qx, qy, model, rule[OCCLUDED] != 0, work)
+    v2x, v2y = _keep_distance(sheep, k, qx, qy, model, rule[OCCLUDED] != 0, work)
     gx, gy = _phi(model[GOAL_X] - qx, model[GOAL_Y] - qy)
     v3x, v3y = -gx, -gy
     v4x, v4y = _spread_out(shepherds, k, present, model)
@@ -525,7 +563,9 @@ def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work):
 
 
 @njit(cache=True, error_model="numpy")
-def shepherd_moves(rule, sheep, shepherds, present, moving, noise, model, move, work, views):
+def shepherd_moves(
+    rule, sheep, shepherds, present, moving, noise, model, move, work, views, distances
+):
     """v_k(t) = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 (Section 3) into move [M, 2].
 
     v_k1 = phi(xi_k - q_k) (0 without a target), v_k2 Eq. (4), v_k3 = -phi(x_g - q_k),
@@ -533,7 +573,9 @@ def shepherd_moves(rule, sheep, shepherds, present, moving, noise, model, move, 
     ``moving`` (failed) has v_k = 0. noise [M, N + M, 2]: each shepherd computes from its
     own view (:func:`observe` into ``views`` from view_work(N, M)); an empty one (shape
     [0, ...]) means exact sensing, where all share the true positions and one
-    :func:`_prepare`. work: from shepherd_work(N).
+    :func:`_prepare`. work: from shepherd_work(N). distances [M, N]: |p_j - q_k| of these
+    positions (:func:`sheep_shepherd_distances`, which :func:`sheep_moves` leaves in its
+    work), used under exact sensing, or empty (shape [0, 0]): computed here.
     """
     point = np.empty(2)
     if noise.shape[0] == 0:
@@ -542,7 +584,7 @@ def shepherd_moves(rule, sheep, shepherds, present, moving, noise, model, move, 
             move[k, 0], move[k, 1] = 0.0, 0.0
             if moving[k]:
                 move[k, 0], move[k, 1] = _shepherd_move(
-                    rule, sheep, shepherds, k, present, point, model, work
+                    rule, sheep, shepherds, k, present, point, model, work, distances
                 )
         return
     seen_sheep, seen_shepherds = views
@@ -552,7 +594,7 @@ def shepherd_moves(rule, sheep, shepherds, present, moving, noise, model, move, 
             observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
             point[0], point[1] = _prepare(rule, seen_sheep, model, work[0])
             move[k, 0], move[k, 1] = _shepherd_move(
-                rule, seen_sheep, seen_shepherds, k, present, point, model, work
+                rule, seen_sheep, seen_shepherds, k, present, point, model, work, _NO_TABLE
             )
 
 
@@ -582,7 +624,7 @@ class Scratch(NamedTuple):
 @njit(cache=True)
 def scratch(N, M):
     """Fresh Scratch for N sheep and M shepherds."""
-    return Scratch(np.empty((M, 2)), sheep_work(N), shepherd_work(N), view_work(N, M))
+    return Scratch(np.empty((M, 2)), sheep_work(N, M), shepherd_work(N, M), view_work(N, M))
 
 
 @njit(cache=True, error_model="numpy")
@@ -639,6 +681,7 @@ def _advance(
         shepherd_move,
         shepherd_scratch,
         views,
+        sheep_scratch[-1],  # the sheep-shepherd distances sheep_moves just computed
     )
     for i in range(sheep.shape[0]):
         sheep[i, 0] += sheep_move[i, 0]

@@ -17,7 +17,13 @@ import pytest
 from shepherding import ALGORITHMS, Params, initial_state, step
 from shepherding.kernel import (
     _reference_gap,
+    _sort_by_distance,
     occlusion_visible,
+    pack_model,
+    rule_codes,
+    scratch,
+    sheep_shepherd_distances,
+    shepherd_moves,
     shepherd_work,
     simulate_fast,
     step_fast_py,
@@ -152,10 +158,13 @@ def test_a_flock_packed_at_the_goal_is_bit_identical(N, max_steps):
         assert ref.success and ref.steps < 100  # a whole trial, and an affordable one
 
 
-def _occlusion_kernel(offsets, theta):
-    """The kernel's N'_k,occ for a shepherd at the origin seeing sheep at ``offsets``."""
+def _occlusion_kernel(offsets, theta, start=None):
+    """The kernel's N'_k,occ for a shepherd at the origin seeing sheep at ``offsets``
+    (``start``: the permutation a last step would have left, default the identity)."""
     N = len(offsets)
     work = shepherd_work(N)
+    if start is not None:
+        work[3][:] = start
     distance = np.linalg.norm(offsets, axis=-1)
     seen = np.flatnonzero((distance > 0) & (distance < PARAMS.r_shepherd))
     work[1][: len(seen)] = seen
@@ -217,3 +226,65 @@ def test_occlusion_on_the_threshold_follows_the_pairwise_rule(theta):
         offsets = radius[:, None] * np.column_stack((np.cos(angles), np.sin(angles)))
         kept, seen = _occlusion_kernel(offsets, theta)
         np.testing.assert_array_equal(kept, _pairwise_rule(offsets, seen, theta))
+
+
+def test_sort_by_distance_is_numpy_stable_argsort_from_any_start():
+    """The kernel's FAT-OCC visiting order starts from the last step's: whatever the
+    permutation it starts from, it must end as NumPy's stable argsort, ties (equal
+    distances) in increasing index, zeros first, inf and NaN (counted as inf: never
+    in N'_k) last."""
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        n = int(rng.integers(1, 120))
+        distance = rng.choice([0.0, 1.0, 2.5, 7.0], n) if trial % 2 else 100 * rng.random(n)
+        distance[rng.random(n) < 0.05] = np.nan
+        distance[rng.random(n) < 0.05] = np.inf
+        order = rng.permutation(n)
+        _sort_by_distance(order, distance)
+        key = np.where(np.isnan(distance), np.inf, distance)
+        np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.05, 0.3])
+def test_occlusion_sets_do_not_depend_on_the_order_left_by_the_last_step(theta):
+    """The permutation the kernel keeps between steps is only a starting point."""
+    rng = np.random.default_rng(12)
+    for trial in range(20):
+        n = int(rng.integers(1, 150))
+        offsets = _disc(rng, n, 60.0, centre=(30.0, 0.0))
+        if trial % 2:  # tied distances and bearings
+            offsets = np.repeat(offsets[: n // 3 + 1], 3, axis=0)[:n]
+        kept, seen = _occlusion_kernel(offsets, theta, start=rng.permutation(n))
+        np.testing.assert_array_equal(kept, visible_under_occlusion(offsets, seen, theta))
+
+
+@pytest.mark.parametrize("algorithm", ["proposed", "fat_occ", "ots"])
+def test_shepherds_with_and_without_the_shared_distance_table_agree(algorithm):
+    """Under exact sensing the shepherds read the sheep-shepherd distances the sheep's
+    M_i computed; handed no table they compute their own: the same moves, bit for bit."""
+    rng = np.random.default_rng(13)
+    N, M = 300, 6
+    sheep, shepherds = _disc(rng, N, 80.0), _disc(rng, M, 110.0)
+    rule, model = rule_codes(algorithm), pack_model(PARAMS)
+    present, moving = np.ones(M, np.bool_), np.ones(M, np.bool_)
+    table = np.empty((M, N))
+    sheep_shepherd_distances(sheep, shepherds, table)
+    moves = []
+    for distances in (table, np.empty((0, 0))):
+        move, work = np.empty((M, 2)), scratch(N, M)
+        shepherd_moves(
+            rule,
+            sheep,
+            shepherds,
+            present,
+            moving,
+            np.empty((0, 0, 2)),
+            model,
+            move,
+            work.shepherds,
+            work.views,
+            distances,
+        )
+        moves.append(move)
+    np.testing.assert_array_equal(moves[0], moves[1])
+    np.testing.assert_array_equal(table, np.linalg.norm(sheep[None] - shepherds[:, None], axis=-1))
