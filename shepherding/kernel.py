@@ -390,18 +390,31 @@ def _target(rule, sheep, qx, qy, point, model, to_goal, distance):
     return sheep[chosen, 0], sheep[chosen, 1], best >= 0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _sort_key(distance, j):
+    d = distance[j]
+    return d if d <= math.inf else math.inf  # NaN counts as +inf
+
+
 @njit(cache=True, error_model="numpy")
 def _sort_by_distance(order, distance):
     """Insertion-sort the permutation order [N] by (distance[j], j), a NaN counting as
     +inf: the unique order NumPy's stable argsort gives, whatever order it starts in,
     and about linear from the last step's order (sheep move little in a step)."""
+    if order.shape[0] == 0:
+        return
+    top = order[0]  # order[m - 1], the largest so far
+    top_d = _sort_key(distance, top)
     for m in range(1, order.shape[0]):
         j = order[m]
-        d = distance[j] if distance[j] < math.inf else math.inf
+        d = _sort_key(distance, j)
+        if top_d < d or (top_d == d and top < j):  # in place already
+            top, top_d = j, d
+            continue
         slot = m
         while slot > 0:
             ell = order[slot - 1]
-            e = distance[ell] if distance[ell] < math.inf else math.inf
+            e = _sort_key(distance, ell)
             if e < d or (e == d and ell < j):
                 break
             order[slot] = ell
