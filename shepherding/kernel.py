@@ -398,14 +398,17 @@ def _sort_key(distance, j):
 
 @njit(cache=True, error_model="numpy")
 def _sort_by_distance(order, distance):
-    """Insertion-sort the permutation order [N] by (distance[j], j), a NaN counting as
-    +inf: the unique order NumPy's stable argsort gives, whatever order it starts in,
-    and about linear from the last step's order (sheep move little in a step)."""
-    if order.shape[0] == 0:
+    """Sort the permutation order [N] by (distance[j], j), a NaN counting as +inf: the
+    unique order NumPy's stable argsort gives, whatever order it starts in. An
+    insertion sort, about linear from the last step's order (sheep move little in a
+    step); past 8 N moves (a fresh or a shuffled start) a stable merge sort instead."""
+    N = order.shape[0]
+    if N == 0:
         return
+    moves, limit = 0, 8 * N
     top = order[0]  # order[m - 1], the largest so far
     top_d = _sort_key(distance, top)
-    for m in range(1, order.shape[0]):
+    for m in range(1, N):
         j = order[m]
         d = _sort_key(distance, j)
         if top_d < d or (top_d == d and top < j):  # in place already
@@ -420,6 +423,13 @@ def _sort_by_distance(order, distance):
             order[slot] = ell
             slot -= 1
         order[slot] = j
+        moves += m - slot
+        if moves > limit:
+            keys = np.empty(N)
+            for i in range(N):
+                keys[i] = _sort_key(distance, i)
+            order[:] = np.argsort(keys, kind="mergesort")
+            return
 
 
 @njit(cache=True, error_model="numpy")
