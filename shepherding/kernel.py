@@ -291,10 +291,11 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
 
 @njit(cache=True)
 def shepherd_work(N, M=1):
-    """Scratch for the shepherd functions, [N] each: (to_goal, seen, distance, and for
-    FAT-OCC sheep by distance (a permutation), unit offsets x, unit offsets y, kept
-    list, kept flags), then every shepherd's own sheep by distance [M, N], kept from
-    step to step so that each step's sort starts nearly sorted."""
+    """Scratch for the shepherd functions of M shepherds: [N] each (to_goal, seen (for
+    callers listing N'_k; the kernel needs only its size), distance, and for FAT-OCC
+    sheep by distance (a permutation), unit offsets x, unit offsets y, kept list, kept
+    flags), then every shepherd's own sheep by distance [M, N], kept from step to step
+    so that each step's sort starts nearly sorted."""
     by_distance = np.empty((M, N), np.int64)
     for k in range(M):
         by_distance[k] = np.arange(N)
@@ -596,7 +597,7 @@ def shepherd_moves(
     ``moving`` (failed) has v_k = 0. noise [M, N + M, 2]: each shepherd computes from its
     own view (:func:`observe` into ``views`` from view_work(N, M)); an empty one (shape
     [0, ...]) means exact sensing, where all share the true positions and one
-    :func:`_prepare`. work: from shepherd_work(N). distances [M, N]: |p_j - q_k| of these
+    :func:`_prepare`. work: from shepherd_work(N, M). distances [M, N]: |p_j - q_k| of these
     positions (:func:`sheep_shepherd_distances`, which :func:`sheep_moves` leaves in its
     work), used under exact sensing, or empty (shape [0, 0]): computed here.
     """
