@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.report import figures, gallery, page
+from pipeline.report import figures, gallery, page, readings
 from pipeline.report import sensitivity as sensitivity_section
 from pipeline.report.markdown import markdown_table, render
 from pipeline.report.output import ReportOutput, report_output
@@ -81,6 +81,7 @@ def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
         _ablation(summary, trials, setting, options, out, progress),
         _time_to_success(at_setting(summary, setting), shown, note, out, progress),
         *studies(summary, trials, setting, out, progress),
+        *readings.section(trials, setting, out, progress),
         *studied,
     ]
     info = {

@@ -45,6 +45,7 @@ def render(info: dict, summary: pd.DataFrame, paired: pd.DataFrame, files, clips
         figures=figures(files, info["figures"]),
         clips=_by_algo(clips),
         clips_M=CLIPS_M,
+        readings="readings.md" in files,
     )
 
 
