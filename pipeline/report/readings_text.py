@@ -72,9 +72,7 @@ def render(table: pd.DataFrame, found: dict) -> str:
         "FAT aiming 2 behind the farthest sheep chosen among all sheep, shepherds starting "
         "on a hollow ring: ring_bottom_left and ring_top_right, with our surrounding "
         "placement for the third, which the harness lacks), alone and together. Defaults of "
-        "the reading fields: "
-        + ", ".join(f"{n}={_text(v)}" for n, v in DEFAULTS.items())
-        + ".\n",
+        "the reading fields: " + ", ".join(f"{n}={_text(v)}" for n, v in DEFAULTS.items()) + ".\n",
         "A stored trial of algorithm A belongs to a reading when every reading field A reads "
         "holds the reading's value (its default where the reading sets none) and its "
         "placement is one of the reading's; so the proposed rule's trials of our reading also "
