@@ -216,6 +216,8 @@ def cells_of(reading: Reading, trials: pd.DataFrame, known: dict) -> dict:
         rows = groups.get(key)
         name = cell_name(reading, *key)
         if name not in known and rows is not None:
+            if rows["seed"].duplicated().any():
+                raise ValueError(f"readings cell {name} holds a seed twice: trials not told apart")
             capped = capped_times(rows["steps"], rows["success"], rows["max_steps"].to_numpy(float))
             known[name] = Cell(
                 name,

@@ -159,22 +159,24 @@ def _claim2(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def _claim3(table: pd.DataFrame) -> pd.DataFrame:
+    numbers = table[(table["claim"] == 3) & table["quantity"].isin(["time", "path"])]
+    at = {
+        (x.reading, x.algo, x.pattern, x.quantity, x.M): _interval(x.value, x.lo, x.hi)
+        for x in numbers.itertuples(index=False)
+    }
+    said = verdicts(table)
     rows = []
     for r in READINGS:
-        mine = table[(table["claim"] == 3) & (table["reading"] == r.name)]
         for algo in ALGOS:
             for pattern in r.patterns:
-                cell = mine[(mine["algo"] == algo) & (mine["pattern"] == pattern)]
-                cell = cell[cell["quantity"].isin(["time", "path"])]
-                if cell.empty:
-                    continue
-                verdict = cell["verdict"].iloc[0] if algo == PROPOSED else ""
-                row = [r.label, verdict, algo, pattern]
-                for quantity in ("time", "path"):
-                    for M in (1, 10):
-                        x = cell[(cell["quantity"] == quantity) & (cell["M"] == M)]
-                        row.append(_interval(*x[["value", "lo", "hi"]].iloc[0]) if len(x) else "")
-                rows.append(row)
+                row = [
+                    at.get((r.name, algo, pattern, q, M), "")
+                    for q in ("time", "path")
+                    for M in (1, 10)
+                ]
+                if any(row):
+                    verdict = said[(r.name, 3)] if algo == PROPOSED else ""
+                    rows.append([r.label, verdict, algo, pattern, *row])
     columns = ["reading", "verdict", "algo", "placement"] + [
         f"{q} M={M} [95% CI]" for q in ("time", "path") for M in (1, 10)
     ]
