@@ -16,9 +16,12 @@ from hydra import compose, initialize_config_dir
 
 from pipeline.config import CONF_DIR, preflight, trial_specs
 from pipeline.trial_rows import TrialSpec
-from shepherding import Params, initial_state
+from shepherding import ALGORITHMS, Params, initial_state, simulate, step
+from shepherding.kernel import step_fast_py
 from shepherding.params import EXTENSION_DEFAULTS
 from shepherding.placement import PLACEMENTS, RING_FIELDS, place_shepherds, turned
+from shepherding.shepherds import shepherd_moves
+from tests.test_kernel import ROBUST_STATES, STATES
 
 READINGS = {
     "update": "sequential",
@@ -226,3 +229,212 @@ def test_a_new_placement_is_one_row():
         _, shepherds = initial_state("corner", 2, 0, Params())
         np.testing.assert_array_equal(shepherds, np.full((2, 2), 7.0))
         assert TrialSpec("fat", "corner", 2, 0, Params()).key
+
+
+# --- sequential updates ---------------------------------------------------------------------
+
+SEQUENTIAL = Params(update="sequential")
+
+
+def test_sequential_sheep_by_hand():
+    """Two sheep 10 apart, at rest, the shepherd far away. Synchronous: each moves by
+    c1 (-psi) + c3 phi = -100 (10/10^3) + 2 = 1 towards the other. Sequential: sheep 0
+    moves by (1, 0) first; sheep 1 then sees it 9 away with heading (1, 0):
+    100 (9/9^3) + 0.5 (-1)(1) + 2 (-1) = 100/81 - 2.5 along x."""
+    sheep, shepherds = np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([[500.0, 500.0]])
+    prev = np.zeros((2, 2))
+    for backend in (step, step_fast_py):
+        _, _, sync, _ = backend("fat", sheep, shepherds, prev, Params())
+        np.testing.assert_allclose(sync, [[1.0, 0.0], [-1.0, 0.0]], rtol=1e-15)
+        after, _, moves, _ = backend("fat", sheep, shepherds, prev, SEQUENTIAL)
+        np.testing.assert_allclose(moves, [[1.0, 0.0], [100 / 81 - 2.5, 0.0]], rtol=1e-15)
+        np.testing.assert_allclose(after, [[1.0, 0.0], [10 + 100 / 81 - 2.5, 0.0]], rtol=1e-15)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_sequential_shepherds_see_the_ones_already_moved(algorithm):
+    """Shepherd k's move is the synchronous rule's from the world at its turn: the sheep at
+    p(t+1), shepherds before k at q(t+1), the rest at q(t)."""
+    rng = np.random.default_rng(7)
+    sheep, shepherds = rng.normal(scale=20, size=(30, 2)), rng.normal(scale=30, size=(4, 2))
+    prev = rng.normal(size=(30, 2))
+    new_sheep, new_shepherds, _, v = step(algorithm, sheep, shepherds, prev, SEQUENTIAL)
+    world = shepherds.copy()
+    for k in range(4):
+        expected = shepherd_moves(algorithm, new_sheep, world, Params())[k]
+        np.testing.assert_array_equal(v[k], expected)
+        world[k] = world[k] + expected
+    np.testing.assert_array_equal(new_shepherds, world)
+    sync = step(algorithm, sheep, shepherds, prev, Params())
+    assert not np.array_equal(sync[0], new_sheep) and not np.array_equal(sync[3], v)
+
+
+SEQUENTIAL_STATES = [
+    s
+    for s in STATES
+    if s[0]
+    in (
+        "random N=1 M=1 R=30.0",
+        "random N=5 M=10 R=80.0",
+        "random N=50 M=10 R=30.0",
+        "random N=200 M=1 R=30.0",  # above the grid's threshold: sequential has no grid
+        "inside r_floor",
+        "coincident",
+        "lattice",
+        "blind shepherds",
+        "params {'alignment_sign': 1}",
+        "params {'r_floor': 0.5, 'r': 35.0, 'r_shepherd': 60.0}",
+    )
+]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("case", SEQUENTIAL_STATES, ids=[s[0] for s in SEQUENTIAL_STATES])
+def test_one_sequential_step_is_bit_equal(algorithm, case):
+    _, sheep, shepherds, prev, params = case
+    params = params.replace(update="sequential")
+    expected = step(algorithm, sheep, shepherds, prev, params)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, params)
+    for name, a, e in zip(("sheep", "shepherds", "u", "v"), actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e, err_msg=name)
+
+
+SEQUENTIAL_ROBUST = [s for s in ROBUST_STATES if s[0].startswith(("coincident", "some blind"))]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("case", SEQUENTIAL_ROBUST, ids=[s[0] for s in SEQUENTIAL_ROBUST])
+def test_one_sequential_step_with_faults_and_noise_is_bit_equal(algorithm, case):
+    _, sheep, shepherds, prev, params, present, moving, noise = case
+    params = params.replace(update="sequential")
+    expected = step(algorithm, sheep, shepherds, prev, params, present, moving, noise)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, params, present, moving, noise)
+    for name, a, e in zip(("sheep", "shepherds", "u", "v"), actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e, err_msg=name)
+
+
+SMALL_TRIAL = Params(N=20, sheep_radius=30.0, max_steps=150, update="sequential")
+SEQUENTIAL_TRIALS = [
+    (1, "bottom_left", SMALL_TRIAL),
+    (4, "surrounding", SMALL_TRIAL.replace(N=12, fault_count=2, fault_step=30)),
+    (3, "top_right", SMALL_TRIAL.replace(fault_count=1, fault_step=0, fault_mode="remove")),
+    (5, "ring_bottom_left", SMALL_TRIAL.replace(noise_sigma=2.0, r_shepherd=60.0)),
+]
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize(
+    "M, pattern, params", SEQUENTIAL_TRIALS, ids=[f"M={t[0]}-{t[1]}" for t in SEQUENTIAL_TRIALS]
+)
+def test_whole_sequential_trials_are_bit_equal(algorithm, M, pattern, params):
+    trial = (algorithm, M, pattern, 2, params)
+    ref = simulate(*trial, record=True, backend="reference")
+    fast = simulate(*trial, record=True, backend="fast")
+    assert (fast.success, fast.steps, fast.path_length, fast.failed) == (
+        ref.success,
+        ref.steps,
+        ref.path_length,
+        ref.failed,
+    )
+    np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
+    np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
+    synchronous = simulate(*trial[:4], params.replace(update="synchronous"), record=True)
+    assert not np.array_equal(synchronous.trajectory.sheep[1], fast.trajectory.sheep[1])
+
+
+# --- FAT's target offset and scope -----------------------------------------------------------
+
+HARNESS_TARGET = {"target_offset": 2.0, "target_scope": "all"}
+HARNESS_FAT = Params(**HARNESS_TARGET)
+# Shepherd at (0, -50), r' = 100: sheep A = (0, 0) is in range (|p - x_g| = 50 sqrt 2),
+# sheep B = (-120, 0) is not (130 away) and farther from the goal (|(-170, -50)|).
+TARGET_SHEEP = np.array([[0.0, 0.0], [-120.0, 0.0]])
+TARGET_SHEPHERD = np.array([[0.0, -50.0]])
+ONLY_CHASE = dict(d2=0.0, d3=0.0, d4=0.0)  # v_k = d1 phi(xi_k - q_k), d1 = 2.5
+
+
+def _unit(x):
+    x = np.asarray(x, float)
+    return x / np.linalg.norm(x)
+
+
+@pytest.mark.parametrize(
+    "changes, target",
+    [
+        ({}, [0.0, 0.0]),  # the paper: the farthest in range, A
+        ({"target_scope": "all"}, [-120.0, 0.0]),  # B
+        ({"target_offset": 2.0}, [-math.sqrt(2), -math.sqrt(2)]),  # A + 2 phi(A - x_g)
+        (
+            {"target_offset": 2.0, "target_scope": "all"},
+            np.array([-120.0, 0.0]) + 2 * _unit([-170.0, -50.0]),
+        ),
+    ],
+)
+@pytest.mark.parametrize("algorithm", ["fat", "fat_occ"])
+def test_fat_target_by_hand(algorithm, changes, target):
+    params = Params(**ONLY_CHASE, **changes)
+    expected = 2.5 * _unit(np.asarray(target) - TARGET_SHEPHERD[0])
+    prev = np.zeros((2, 2))
+    for backend in (step, step_fast_py):
+        v = backend(algorithm, TARGET_SHEEP, TARGET_SHEPHERD, prev, params)[3]
+        np.testing.assert_allclose(v[0], expected, rtol=1e-14)
+
+
+@pytest.mark.parametrize("algorithm", ["proposed", "ots", "ots_strombom"])
+def test_other_algorithms_ignore_the_target_options(algorithm):
+    prev = np.zeros((2, 2))
+    for backend in (step, step_fast_py):
+        plain = backend(algorithm, TARGET_SHEEP, TARGET_SHEPHERD, prev, Params())
+        harness = backend(algorithm, TARGET_SHEEP, TARGET_SHEPHERD, prev, HARNESS_FAT)
+        for a, b in zip(plain, harness, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_fat_occ_occlusion_still_acts_on_its_repulsion_only():
+    """With scope "all" FAT-OCC's v_k2 still averages over the unoccluded sheep in range:
+    without the chase term its move is the same for either scope."""
+    _, sheep, shepherds, prev, _ = next(s for s in STATES if s[0] == "random N=50 M=10 R=30.0")
+    no_chase = Params(d1=0.0)
+    for backend in (step, step_fast_py):
+        in_range = backend("fat_occ", sheep, shepherds, prev, no_chase)[3]
+        everyone = backend("fat_occ", sheep, shepherds, prev, no_chase.replace(**HARNESS_TARGET))
+        np.testing.assert_array_equal(everyone[3], in_range)
+
+
+TARGET_CASES = ("random N=50", "random N=200 M=10", "coincident", "lattice", "some blind")
+TARGET_STATES = [s for s in STATES if s[0].startswith(TARGET_CASES)]
+TARGET_CHANGES = [HARNESS_TARGET, {"target_offset": 7.5}, {"target_scope": "all"}]
+
+
+@pytest.mark.parametrize("algorithm", ["fat", "fat_occ"])
+@pytest.mark.parametrize("changes", TARGET_CHANGES, ids=str)
+@pytest.mark.parametrize("case", TARGET_STATES, ids=[s[0] for s in TARGET_STATES])
+def test_one_step_with_the_target_options_is_bit_equal(algorithm, changes, case):
+    _, sheep, shepherds, prev, params = case
+    params = params.replace(**changes)
+    expected = step(algorithm, sheep, shepherds, prev, params)
+    actual = step_fast_py(algorithm, sheep, shepherds, prev, params)
+    for name, a, e in zip(("sheep", "shepherds", "u", "v"), actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e, err_msg=name)
+
+
+HARNESS = SMALL_TRIAL.replace(r_shepherd=60.0, **HARNESS_TARGET)
+
+
+@pytest.mark.parametrize("algorithm", ["fat", "fat_occ"])
+@pytest.mark.parametrize(
+    "M, pattern, params",
+    [
+        (3, "bottom_left", HARNESS.replace(update="synchronous")),
+        (4, "ring_top_right", HARNESS),
+        (2, "ring_bottom_left", HARNESS.replace(noise_sigma=1.0, fault_count=1, fault_step=10)),
+    ],
+    ids=["synchronous", "harness", "harness-noise-fault"],
+)
+def test_whole_trials_with_the_target_options_are_bit_equal(algorithm, M, pattern, params):
+    trial = (algorithm, M, pattern, 5, params)
+    ref = simulate(*trial, record=True, backend="reference")
+    fast = simulate(*trial, record=True, backend="fast")
+    assert (fast.success, fast.steps, fast.path_length) == (ref.success, ref.steps, ref.path_length)
+    np.testing.assert_array_equal(fast.trajectory.shepherds, ref.trajectory.shepherds)
+    np.testing.assert_array_equal(fast.trajectory.sheep, ref.trajectory.sheep)
