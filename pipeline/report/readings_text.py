@@ -147,7 +147,7 @@ def _claim2(table: pd.DataFrame) -> pd.DataFrame:
                 _share(mine.loc[f"{measure}_share_{better}", "value"], n),
                 _share(mine.loc[f"{measure}_share_{poorer}", "value"], n),
                 f"{gap.baseline} {gap.pattern} M={gap.M:.0f}",
-                _interval(gap.value, gap.lo, gap.hi),
+                _interval(gap.value, gap.lo, gap.hi, blank="no seed both solved"),
             ]
         rows.append(row)
     columns = ["reading", "verdict"] + [
@@ -228,9 +228,9 @@ def _share(value: float, n: float) -> str:
     return f"{round(value * n):.0f}/{n:.0f}"
 
 
-def _interval(value: float, lo: float, hi: float) -> str:
+def _interval(value: float, lo: float, hi: float, blank: str = "no success") -> str:
     if math.isnan(value):
-        return "no success"
+        return blank
     band = "" if math.isnan(lo) else f" [{lo:.1f}, {hi:.1f}]"
     return f"{value:.1f}{band}"
 
