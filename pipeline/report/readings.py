@@ -7,6 +7,8 @@ field A reads (:func:`reads_field`) holds R's value, or its default where R does
 it, and its placement is one of R's; every other parameter is at the report's figure
 setting (the paper's values when stored, :mod:`pipeline.report.select`). So the proposed
 rule's default trials serve the FAT-offset reading too: it does not read the FAT fields.
+Every reading is judged on seeds 0 .. 99 (the paper's 100 initial configurations), so on
+the same flocks and starts, however many seeds a store holds for some cells.
 
 For each reading and each of the paper's claims (Section 4.3: (1) the proposed rule
 succeeds almost always, (2) it is quicker and travels less than the baselines, (3) its time

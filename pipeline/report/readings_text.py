@@ -17,6 +17,7 @@ from pipeline.report.readings import (
     PROPOSED,
     READING_FIELDS,
     READINGS,
+    SEEDS,
     Reading,
 )
 from pipeline.report.select import departures
@@ -26,6 +27,15 @@ CLAIMS = {
     2: "(2) it is quicker and travels less than the baselines",
     3: "(3) its time and path fall with M",
 }
+CSV_COLUMNS = """\
+One row per reading x claim x number, with the claim's verdict on each: `quantity`
+`success_worst` (value: the proposed rule's worst success rate, lo / hi: its Wilson
+interval, n: trials); `time_share_quicker`, `time_share_slower`, `path_share_shorter`,
+`path_share_longer` (value: the share of the n cells); `time_gap_smallest`,
+`path_gap_smallest` (baseline minus proposed in the least favourable cell, n: seeds paired
+or both solved); `time`, `path` (claim 3, per algo x pattern x M; n: trials, or successes
+for path); `missing` (a cell the claim needs and the store lacks, with the reason in `note`).
+"""
 MEASURES = (("time", "quicker", "slower"), ("path", "shorter", "longer"))
 
 
@@ -78,7 +88,8 @@ def render(table: pd.DataFrame, found: dict) -> str:
         "placement is one of the reading's; so the proposed rule's trials of our reading also "
         "serve the FAT reading, whose fields it does not read. Every other parameter: "
         f"{departures(every, skip=READING_FIELDS) if len(every) else 'no trials'}. Algorithms: "
-        f"{', '.join(ALGOS)}; M = 1, 3, 5, 10.\n",
+        f"{', '.join(ALGOS)}; M = 1, 3, 5, 10; seeds 0 .. {SEEDS - 1} in every cell (the "
+        "paper's 100 initial configurations), so every reading sees the same flocks.\n",
         markdown_table(_trial_counts(found)),
         "## Verdicts\n",
         markdown_table(overview),
@@ -102,6 +113,8 @@ def render(table: pd.DataFrame, found: dict) -> str:
         markdown_table(_claim3(table)),
         "## Missing cells\n",
         _missing(table),
+        "## readings.csv\n",
+        CSV_COLUMNS,
     ]
     return "\n".join(parts)
 
