@@ -155,9 +155,7 @@ def test_membership_reuses_proposed_trials_in_the_fat_reading(built):
     fat = one(csv, "fat_offset", 3, "time", algo="fat", pattern="top_right", M=1)
     assert fat.value == pytest.approx(capped(cell).mean())
     # 12 proposed + 12 ots_strombom of our reading, 24 aimed FAT / FAT-OCC trials
-    assert (
-        "| FAT aims 2 behind, global choice | 48 | 24 | 2–2 |" in (out / "readings.md").read_text()
-    )
+    assert "| fat_offset | 48 | 24 | 2–2 |" in (out / "readings.md").read_text()
 
 
 def test_missing_cells_are_named(built):
@@ -170,10 +168,10 @@ def test_missing_cells_are_named(built):
         "does not hold",
     }
     text = (out / "readings.md").read_text()
-    assert "fat top_right M=3, 5" in text.split("- r' = 60 (24 cells)")[1].splitlines()[0]
-    assert "- sequential updates: every cell (48): no trial stored" in text
-    assert "- harness ring placements: every cell (48): no trial stored" not in text  # surrounding
-    assert "proposed ring_top_right M=1, 3, 5, 10" in text.split("- harness ring placements")[1]
+    assert "fat top_right M=3, 5" in text.split("- r60 (24 cells)")[1].splitlines()[0]
+    assert "- sequential: every cell (48): no trial stored" in text
+    assert "- rings: every cell (48): no trial stored" not in text  # surrounding
+    assert "proposed ring_top_right M=1, 3, 5, 10" in text.split("- rings")[1]
 
 
 def test_default_only_store_has_no_section_and_the_same_bytes(stores, tmp_path, monkeypatch):

@@ -8,7 +8,9 @@ it, and its placement is one of R's; every other parameter is at the report's fi
 setting (the paper's values when stored, :mod:`pipeline.report.select`). So the proposed
 rule's default trials serve the FAT-offset reading too: it does not read the FAT fields.
 Every reading is judged on seeds 0 .. 99 (the paper's 100 initial configurations), so on
-the same flocks and starts, however many seeds a store holds for some cells.
+the same flocks and starts, however many seeds a store holds for some cells. The readings
+(conf/reading/<name>.yaml), algorithms, M values and seeds are read from the preset that
+runs the study, conf/experiment/readings.yaml: a new reading is a yaml and a name there.
 
 For each reading and each of the paper's claims (Section 4.3: (1) the proposed rule
 succeeds almost always, (2) it is quicker and travels less than the baselines, (3) its time
@@ -22,55 +24,69 @@ the main report's paired table.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 
+from pipeline.config import CONF_DIR
 from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
 from pipeline.report.survival import capped_times
 from pipeline.report.tables import canonical
 from shepherding import Params
-from shepherding.algorithms import UNREAD_VALUES, reads
+from shepherding.algorithms import BASELINE, UNREAD_VALUES, reads
 
-PAPER_PATTERNS = ("bottom_left", "top_right", "surrounding")
-# The harness's two rings; it has no surrounding placement, so ours stands in for it.
-RING_PATTERNS = ("ring_bottom_left", "ring_top_right", "surrounding")
-PROPOSED, BASELINES = "proposed", ("fat", "fat_occ", "ots_strombom")
-ALGOS = (PROPOSED, *BASELINES)
-MS = (1, 3, 5, 10)
-SEEDS = 100  # the paper's 100 initial configurations per cell: seeds 0 .. 99 in every reading
 SUCCESS_FLOOR = 0.95
 NO_TRIAL = "no stored trial"
 HOLDS, PARTLY, FAILS, INCOMPLETE = "holds", "partly", "does not hold", "incomplete"
+PRESET = CONF_DIR / "experiment" / "readings.yaml"
+# Config groups whose keys are Params fields (a reading sets e.g. shepherd.r_shepherd).
+PARAM_GROUPS = ("sheep", "shepherd", "world", "algo")
 
 
 @dataclass(frozen=True)
 class Reading:
-    """One reading: the reading fields it sets (the rest at their defaults) and its
-    placements."""
+    """One reading, as its config conf/reading/<name>.yaml sets it: the Params fields it
+    changes (the rest at their defaults) and its placements."""
 
     name: str
-    label: str
-    values: dict = field(default_factory=dict)
-    patterns: tuple[str, ...] = PAPER_PATTERNS
+    values: dict
+    patterns: tuple[str, ...]
 
 
-FAT_AIM = {"target_offset": 2.0, "target_scope": "all"}
-HARNESS = {"update": "sequential", "r_shepherd": 60.0, **FAT_AIM}
-READINGS = (  # named as the config group conf/reading/<name>.yaml that runs each
-    Reading("paper", "paper (our reading)"),
-    Reading("alignment", "alignment sign +1", {"alignment_sign": 1}),
-    Reading("sequential", "sequential updates", {"update": "sequential"}),
-    Reading("r60", "r' = 60", {"r_shepherd": 60.0}),
-    Reading("fat_offset", "FAT aims 2 behind, global choice", FAT_AIM),
-    Reading("rings", "harness ring placements", {}, RING_PATTERNS),
-    Reading("harness", "all harness choices", HARNESS, RING_PATTERNS),
+def _reading(name: str) -> Reading:
+    """conf/reading/<name>.yaml as a Reading, the readings in its defaults list first."""
+    cfg = OmegaConf.load(CONF_DIR / "reading" / f"{name}.yaml")
+    values, patterns = {}, None
+    for part in [_reading(str(d)) for d in cfg.get("defaults", [])]:
+        values |= part.values
+        patterns = part.patterns if part.patterns != PAPER_PATTERNS else patterns
+    for group in PARAM_GROUPS:
+        values |= OmegaConf.to_container(cfg.get(group, OmegaConf.create()))
+    if "pattern" in cfg:
+        patterns = tuple(cfg.pattern.names)
+    return Reading(name, values, patterns or PAPER_PATTERNS)
+
+
+# The study's design, read from its preset (python -m pipeline.run -m +experiment=readings):
+# its readings, algorithms, M values and seeds 0 .. n_seeds - 1 (the paper's 100 initial
+# configurations); the proposed rule is the report's reference algorithm.
+PAPER_PATTERNS = tuple(OmegaConf.load(CONF_DIR / "pattern" / "all.yaml").names)
+_SWEEP = OmegaConf.load(PRESET).hydra.sweeper.params
+READINGS = tuple(_reading(name) for name in str(_SWEEP.reading).split(","))
+ALGOS = tuple(str(_SWEEP.algo).split(","))
+MS = tuple(int(M) for M in str(_SWEEP.M).split(","))
+SEEDS = int(OmegaConf.load(PRESET).n_seeds)
+PROPOSED = BASELINE
+BASELINES = tuple(a for a in ALGOS if a != PROPOSED)
+READING_FIELDS = tuple(
+    f.name for f in dataclasses.fields(Params) if any(f.name in r.values for r in READINGS)
 )
-READING_FIELDS = ("alignment_sign", "r_shepherd", "update", "target_offset", "target_scope")
 DEFAULTS = {name: getattr(Params(), name) for name in READING_FIELDS}
 
 CRITERIA = {

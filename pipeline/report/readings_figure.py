@@ -63,7 +63,7 @@ def draw(table: pd.DataFrame, path: Path) -> None:
                     _point(ax, y, mine.iloc[0])
                     _share(ax, y, table, reading.name, quantity)
             _axis(ax, claim, quantity, title, xlabel)
-        axes[0].set_yticks(range(len(READINGS)), [r.label for r in READINGS])
+        axes[0].set_yticks(range(len(READINGS)), [r.name for r in READINGS])
         axes[0].set_ylim(len(READINGS) - 0.5, -0.5)
         handles = [Line2D([], [], color=c, marker="o", linestyle="", label=v)
                    for v, c in VERDICT_COLOURS.items()]  # fmt: skip

@@ -56,9 +56,7 @@ def verdicts(table: pd.DataFrame) -> dict:
 def note(table: pd.DataFrame) -> str:
     """summary.md's line for readings.png (its first sentence is the page's caption)."""
     said = verdicts(table)
-    parts = [
-        f"{r.label}: " + "/".join(said.get((r.name, c), "?") for c in CLAIMS) for r in READINGS
-    ]
+    parts = [f"{r.name}: " + "/".join(said.get((r.name, c), "?") for c in CLAIMS) for r in READINGS]
     return (
         "- `readings.png`: the readings study (issue 17): whether the paper's three claims "
         "(success, quicker and shorter than the baselines, falling with M) hold under each "
@@ -70,7 +68,7 @@ def note(table: pd.DataFrame) -> str:
 def render(table: pd.DataFrame, found: dict) -> str:
     said = verdicts(table)
     overview = pd.DataFrame(
-        [[r.label, changes(r), *(said.get((r.name, c), "") for c in CLAIMS)] for r in READINGS],
+        [[r.name, changes(r), *(said.get((r.name, c), "") for c in CLAIMS)] for r in READINGS],
         columns=["reading", "changes", *CLAIMS.values()],
     )
     every = pd.concat(found.values())
@@ -88,8 +86,10 @@ def render(table: pd.DataFrame, found: dict) -> str:
         "placement is one of the reading's; so the proposed rule's trials of our reading also "
         "serve the FAT reading, whose fields it does not read. Every other parameter: "
         f"{departures(every, skip=READING_FIELDS) if len(every) else 'no trials'}. Algorithms: "
-        f"{', '.join(ALGOS)}; M = 1, 3, 5, 10; seeds 0 .. {SEEDS - 1} in every cell (the "
-        "paper's 100 initial configurations), so every reading sees the same flocks.\n",
+        f"{', '.join(ALGOS)}; M = {', '.join(map(str, MS))}; seeds 0 .. {SEEDS - 1} in every "
+        "cell (the paper's 100 initial configurations), so every reading sees the same flocks. "
+        "The readings, algorithms, M and seeds are those of the preset that runs the study "
+        "(`python -m pipeline.run -m +experiment=readings`, conf/reading/<name>.yaml).\n",
         markdown_table(_trial_counts(found)),
         "## Verdicts\n",
         markdown_table(overview),
@@ -125,7 +125,7 @@ def _trial_counts(found: dict) -> pd.DataFrame:
         trials = found[r.name]
         seeds = trials.groupby(["algo", "pattern", "M"]).size()
         spread = f"{seeds.min()}–{seeds.max()}" if len(seeds) else ""
-        rows.append([r.label, str(len(trials)), str(len(seeds)), spread])
+        rows.append([r.name, str(len(trials)), str(len(seeds)), spread])
     return pd.DataFrame(rows, columns=["reading", "trials", "cells stored", "trials per cell"])
 
 
@@ -139,7 +139,7 @@ def _claim1(table: pd.DataFrame) -> pd.DataFrame:
         worst = _rows(table, 1, "success_worst")
         for x in worst[worst["reading"] == r.name].itertuples(index=False):
             rows.append(
-                [r.label, x.verdict, f"{x.pattern} M={x.M}", _rate(x.value), _rate(x.lo)]
+                [r.name, x.verdict, f"{x.pattern} M={x.M}", _rate(x.value), _rate(x.lo)]
                 + [_rate(x.hi), f"{x.n:.0f}"]
             )
     columns = ["reading", "verdict", "worst cell", "success", "Wilson lo", "Wilson hi", "trials"]
@@ -152,7 +152,7 @@ def _claim2(table: pd.DataFrame) -> pd.DataFrame:
         mine = table[(table["claim"] == 2) & (table["reading"] == r.name)].set_index("quantity")
         if "time_share_quicker" not in mine.index:
             continue
-        row = [r.label, mine["verdict"].iloc[0]]
+        row = [r.name, mine["verdict"].iloc[0]]
         for measure, better, poorer in MEASURES:
             n = mine.loc[f"{measure}_share_{better}", "n"]
             gap = mine.loc[f"{measure}_gap_smallest"]
@@ -189,7 +189,7 @@ def _claim3(table: pd.DataFrame) -> pd.DataFrame:
                 ]
                 if any(row):
                     verdict = said[(r.name, 3)] if algo == PROPOSED else ""
-                    rows.append([r.label, verdict, algo, pattern, *row])
+                    rows.append([r.name, verdict, algo, pattern, *row])
     columns = ["reading", "verdict", "algo", "placement"] + [
         f"{q} M={M} [95% CI]" for q in ("time", "path") for M in (1, 10)
     ]
@@ -211,7 +211,7 @@ def _missing(table: pd.DataFrame) -> str:
             continue
         design = len(ALGOS) * len(r.patterns) * len(MS)
         if len(mine) == design and (mine["note"] == NO_TRIAL).all():
-            lines.append(f"- {r.label}: every cell ({design}): no trial stored")
+            lines.append(f"- {r.name}: every cell ({design}): no trial stored")
             continue
         named = [
             f"{algo} {pattern} M={', '.join(str(int(M)) for M in cells['M'])}"
@@ -220,7 +220,7 @@ def _missing(table: pd.DataFrame) -> str:
                 ["note", "algo", "pattern"], sort=False
             )
         ]
-        lines.append(f"- {r.label} ({len(mine)} cells): {'; '.join(named)}")
+        lines.append(f"- {r.name} ({len(mine)} cells): {'; '.join(named)}")
     return "\n".join(lines) + "\n"
 
 
