@@ -4,15 +4,16 @@ the store API the way the driver writes them, then every figure of issue 15's ta
     python benchmarks/store.py [--trials 10000 100000 1000000] [--keep DIR]
 
 Rows: jobs of 300 trials (3 placements x 100 seeds) over 5 algorithms x 4 M (60
-folders) x 10 values of d4, later jobs taking the next 100 seeds; each job's rows arrive
-in batches of 16 through its own :class:`pipeline.store.SegmentWriter`, as in
-``run_job``. The first 40 jobs also compact their folders at their end, as ``run_job``
-does (that cost is printed apart); the rest of the store is compacted at the end by
-:func:`pipeline.compact.compact_store`, as ``python -m pipeline.compact`` does. Keys are
-random 24-hex strings (a real key's entropy; computing 10^6 real keys would time
-hashing, not the store). Times are wall seconds on this machine; memory is the peak RSS
-of the child process. DuckDB and Polars are optional
-(``pip install duckdb polars``); without them their lines say so.
+folders) x 10 values of d4, later jobs taking the next 100 seeds; each job looks up
+its keys, its rows arrive in batches of 16 through its own
+:class:`pipeline.store.SegmentWriter` and it compacts a folder when
+:func:`pipeline.compact.due` says so, as ``run_job`` does; the folders left loose are
+compacted at the end, as the end of a sweep does. Then: writer throughput with fsync of
+every segment (durability), and a job's lookup in one folder grown to each size. Keys
+are the real ones, so verify's recomputation of every key is part of its figure. Times
+are wall seconds on this machine; memory is the peak RSS of the child process. DuckDB
+and Polars are optional (``pip install duckdb polars``); without them their lines say
+so. ``--skip report`` (or verify, pandas, duckdb, polars) leaves a figure out.
 """
 
 from __future__ import annotations
@@ -28,9 +29,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 
-from pipeline import compact, store
-from pipeline.trial_rows import param_columns
+from pipeline import compact, store, verify
+from pipeline.trial_rows import TrialSpec, param_columns
 from shepherding import MODEL_VERSION, Params
 
 ALGOS = ("proposed", "fat", "fat_occ", "ots", "ots_strombom")
@@ -52,29 +55,33 @@ TARGETS = {
 
 
 def job_rows(job: int, rng: np.random.Generator) -> list[dict]:
-    """One job's 300 rows: algo, M, d4 and the seeds' offset by job number."""
+    """One job's 300 rows: algo, M, d4 and the seeds' offset by job number; their trial
+    keys are the real ones (hashed from one prefix per placement, as verify does)."""
     cells = len(ALGOS) * len(MS)
     algo, M = ALGOS[job % len(ALGOS)], MS[(job // len(ALGOS)) % len(MS)]
     d4, offset = 1.0 + (job // cells) % 10, SEEDS * (job // (cells * 10))
-    params = param_columns(Params(d4=d4, alpha=1.0 if algo == "proposed" else 0.0))
+    seeds = list(range(offset, offset + SEEDS))
     now = datetime.datetime.now(datetime.UTC)
     rows = []
     for pattern in PATTERNS:
+        spec = TrialSpec(algo, pattern, M, 0, Params(d4=d4, alpha=1.0))
+        keys = verify.trial_keys({"algo": algo, "pattern": pattern, "M": M}, spec.params, seeds)
+        params = param_columns(spec.params)
         success = rng.random(SEEDS) < 0.8
         steps = rng.integers(100, 3000, SEEDS)
-        for seed in range(SEEDS):
+        for i, seed in enumerate(seeds):
             rows.append(
                 {
                     "algo": algo,
                     "pattern": pattern,
                     "M": M,
-                    "seed": offset + seed,
-                    "success": bool(success[seed]),
-                    "steps": int(steps[seed]) if success[seed] else 3000,
+                    "seed": seed,
+                    "success": bool(success[i]),
+                    "steps": int(steps[i]) if success[i] else 3000,
                     "path_length": float(rng.random() * 500),
-                    "sheep_in_goal": 50 if success[seed] else int(rng.integers(0, 50)),
+                    "sheep_in_goal": 50 if success[i] else int(rng.integers(0, 50)),
                     **params,
-                    "trial_key": os.urandom(12).hex(),
+                    "trial_key": keys[i],
                     "model_version": MODEL_VERSION,
                     "package_version": "0.1.0",
                     "git_commit": "c41e0ba" + "0" * 33,
@@ -85,34 +92,111 @@ def job_rows(job: int, rng: np.random.Generator) -> list[dict]:
     return rows
 
 
-COMPACTING_JOBS = 40
-
-
-def write_store(results: Path, trials: int) -> tuple[float, float, float, dict]:
-    """(seconds in the writers, seconds of the first jobs' own compactions, seconds of
-    the final compaction, {folder: its keys})."""
+def write_store(results: Path, trials: int) -> tuple[dict, dict]:
+    """Jobs as ``run_job`` runs them: the lookup of its keys in its 3 folders, a
+    SegmentWriter fed in batches, a folder compacted at the job's end when
+    :func:`pipeline.compact.due` says so, the others at the end of the sweep
+    (:func:`pipeline.compact.compact_deferred`). ({phase: seconds}, {folder: its keys})."""
     rng = np.random.default_rng(0)
-    writing = compacting = 0.0
+    seconds = dict.fromkeys(["lookup", "writing", "compacting"], 0.0)
     jobs = {}
-    for job in range(max(1, trials // (SEEDS * len(PATTERNS)))):
+    n_jobs = max(1, trials // (SEEDS * len(PATTERNS)))
+    for job in range(n_jobs):
         rows = job_rows(job, rng)
+        keys = [row["trial_key"] for row in rows]
+        folders = [store.partition_dir(results, rows[0]["algo"], p, rows[0]["M"]) for p in PATTERNS]
+        start = time.perf_counter()
+        scans = {folder: store.stored_keys(results, folder, keys)[1] for folder in folders}
+        seconds["lookup"] += time.perf_counter() - start
         start = time.perf_counter()
         with store.SegmentWriter(results) as writer:
             for i in range(0, len(rows), BATCH):
                 writer.append(rows[i : i + BATCH])
-        writing += time.perf_counter() - start
+        seconds["writing"] += time.perf_counter() - start
         start = time.perf_counter()
-        for pattern in PATTERNS if job < COMPACTING_JOBS else ():
-            compact.compact_partition(
-                results, store.partition_dir(results, rows[0]["algo"], pattern, rows[0]["M"])
-            )
-        compacting += time.perf_counter() - start
+        for folder, scan in scans.items():
+            if compact.due(scan, writer.segments.get(folder, 0)):
+                compact.compact_partition(results, folder)
+            else:
+                compact.defer(results, folder)
+        seconds["compacting"] += time.perf_counter() - start
         for row in rows:
             folder = store.partition_dir(results, row["algo"], row["pattern"], row["M"])
             jobs.setdefault(folder, []).append(row["trial_key"])
+    seconds["jobs"] = n_jobs
     start = time.perf_counter()
-    compact.compact_store(results)
-    return writing, compacting, time.perf_counter() - start, jobs
+    compact.compact_deferred()
+    seconds["sweep end"] = time.perf_counter() - start
+    return seconds, jobs
+
+
+def fsync_cost(root: Path, n_jobs: int = 20) -> dict:
+    """Writer throughput without and with fsync of every segment and its folder
+    (``SegmentWriter(sync=True)``), jobs alternating between the two, and one fsync."""
+    rng = np.random.default_rng(1)
+    seconds = {False: 0.0, True: 0.0}
+    for job in range(2 * n_jobs):
+        rows, sync = job_rows(job, rng), bool(job % 2)
+        start = time.perf_counter()
+        with store.SegmentWriter(root / f"sync-{sync}", sync=sync) as writer:
+            for i in range(0, len(rows), BATCH):
+                writer.append(rows[i : i + BATCH])
+        seconds[sync] += time.perf_counter() - start
+    segments = sorted((root / "sync-True").rglob("seg-*.parquet"))
+    start = time.perf_counter()
+    for path in segments:
+        store.fsync(path)
+    one = (time.perf_counter() - start) / len(segments)
+    n = n_jobs * SEEDS * len(PATTERNS)
+    shutil.rmtree(root / "sync-False"), shutil.rmtree(root / "sync-True")
+    return {"plain": n / seconds[False], "sync": n / seconds[True], "one fsync ms": one * 1e3}
+
+
+def folder_growth(root: Path, sizes: list[int]) -> list[tuple[int, float, float]]:
+    """One folder grown to each of ``sizes`` trials (compacted, as a run leaves it): (its
+    trials, a job's lookup of 300 keys (100 stored) in ms with the key index, the same
+    by reading the folder's key column as before the index)."""
+    results = root / "growth"
+    folder = store.partition_dir(results, "proposed", "top_right", 1)
+    base = pa.Table.from_pylist(job_rows(0, np.random.default_rng(2))[:SEEDS], store.FILE_SCHEMA)
+    meta = store.partition_meta("proposed", "top_right", 1)
+    held, figures = 0, []
+    for size in sorted(sizes):
+        while held < size:
+            n = min(size - held, store.MAX_FILE_ROWS)
+            hexes = os.urandom(12 * n).hex()
+            keys = [hexes[i : i + 24] for i in range(0, 24 * n, 24)]
+            chunk = pa.concat_tables([base] * -(-n // SEEDS)).slice(0, n)
+            chunk = chunk.set_column(0, "seed", pa.array(range(held, held + n), pa.int64()))
+            i = chunk.schema.get_field_index("trial_key")
+            chunk = chunk.set_column(i, "trial_key", pa.array(keys, pa.string()))
+            temp = store.write_temp(chunk, folder, meta)
+            store.publish(temp, folder / store.new_name(store.SEGMENT_PREFIX))
+            held += n
+        compact.compact_partition(results, folder)
+        job = keys[:SEEDS] + [os.urandom(12).hex() for _ in range(2 * SEEDS)]
+        with_index = _best(store.stored_keys, results, folder, job)
+        before = _best(_key_column_lookup, results, folder, job)
+        assert len(store.stored_keys(results, folder, job)[0]) == SEEDS
+        figures.append((held, with_index * 1e3, before * 1e3))
+    shutil.rmtree(results)
+    return figures
+
+
+def _key_column_lookup(results: Path, folder: Path, keys: list[str]) -> set:
+    column = store.scan_partition(results, folder, ["trial_key"]).table["trial_key"]
+    wanted = pa.array(keys, pa.string())
+    return set(wanted.filter(pc.is_in(wanted, value_set=column)).to_pylist())
+
+
+def _best(action, *args, repeat: int = 5) -> float:
+    """The least wall time of ``repeat`` calls (the others waited for a shared machine)."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        action(*args)
+        times.append(time.perf_counter() - start)
+    return min(times)
 
 
 def verdict(value: float, target: float, most: bool = True) -> str:
@@ -120,18 +204,31 @@ def verdict(value: float, target: float, most: bool = True) -> str:
     return f"{'met' if ok else 'MISSED'} ({'<=' if most else '>='} {target:g})"
 
 
-def measure(trials: int, root: Path) -> dict:
+CHILDREN = {  # figure: the start of its printed line
+    "verify": "verify in full",
+    "report": "report",
+    "pandas": "pandas.read_parquet",
+    "duckdb": "DuckDB",
+    "polars": "Polars",
+}
+
+
+def measure(trials: int, root: Path, skip: list[str]) -> dict:
     results = root / f"store-{trials}"
-    writing, compacting, final, keys = write_store(results, trials)
+    seconds, keys = write_store(results, trials)
     n = sum(map(len, keys.values()))
     files = [p for p in store.trials_root(results).rglob("*") if p.is_file()]
     data = [p for p in files if p.suffix == ".parquet"]
     figures = {"trials": n, "files": len(files), "parquet files": len(data)}
     figures["bytes per trial"] = sum(p.stat().st_size for p in data) / n
-    figures["write trials/s"] = n / writing
-    sample = min(n, COMPACTING_JOBS * SEEDS * len(PATTERNS))
-    figures["job compaction ms"] = compacting / (sample / (SEEDS * len(PATTERNS))) * 1e3
-    figures["final compaction s"] = final
+    figures["index bytes per trial"] = (
+        sum(p.stat().st_size for p in files if p.suffix == ".keys") / n
+    )
+    figures["write trials/s"] = n / seconds["writing"]
+    figures["driver trials/s"] = n / (seconds["writing"] + seconds["compacting"])
+    figures["job compaction ms"] = seconds["compacting"] / seconds["jobs"] * 1e3
+    figures["job lookup before ms"] = seconds["lookup"] / seconds["jobs"] * 1e3
+    figures["sweep end s"] = seconds["sweep end"]
     start = time.perf_counter()
     found = sum(len(store.stored_keys(results, f, k)[0]) for f, k in keys.items())
     figures["lookup all s"] = time.perf_counter() - start
@@ -160,6 +257,10 @@ def measure(trials: int, root: Path) -> dict:
             f"hive_partitioning=True).group_by('algo').len().collect().shape{TOLD}"
         ),
     }.items():
+        if name in skip:
+            figures[f"{name} s"] = figures[f"{name} GB"] = float("nan")
+            figures[f"{name} out"] = "skipped"
+            continue
         seconds, peak, out = timed_child(code)
         figures[f"{name} s"], figures[f"{name} GB"], figures[f"{name} out"] = seconds, peak, out
         print(f"  ({name}: {seconds:.1f} s, {peak:.2f} GB, {out[:60]})", flush=True)
@@ -194,14 +295,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     parser.add_argument("--keep", type=Path, help="keep the stores in this folder")
+    parser.add_argument("--skip", nargs="*", default=[], choices=CHILDREN, help="leave out")
     args = parser.parse_args()
     root = args.keep or Path(tempfile.mkdtemp(prefix="store-bench-"))
     print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
     rows = []
     try:
         for trials in args.trials:
-            rows.append(measure(trials, root))
+            rows.append(measure(trials, root, args.skip))
             print_row(rows[-1], rows[0])
+        cost = fsync_cost(root)
+        print(
+            f"== durability: the writer at {cost['plain']:.0f} trials/s as it is (no fsync of "
+            f"segments), {cost['sync']:.0f} trials/s with fsync of every segment and its "
+            f"folder; one fsync of a segment {cost['one fsync ms']:.1f} ms (compaction fsyncs "
+            "its outputs and their folder before deleting its inputs: included above)"
+        )
+        print("== a job's lookup (300 keys, 100 stored) as its folder grows (compacted)")
+        for held, with_index, before in folder_growth(root, args.trials):
+            print(
+                f"{held} trials in the folder: {with_index:.1f} ms with the key index, "
+                f"{before:.1f} ms reading the folder's key column (before the index)"
+            )
     finally:
         if args.keep is None:
             shutil.rmtree(root, ignore_errors=True)
@@ -214,13 +329,17 @@ def print_row(f: dict, first: dict) -> None:
     lines = [
         f"== {n} trials ({f['folder trials']:.0f} per folder)",
         f"on disk: {f['bytes per trial']:.0f} bytes/trial "
-        + verdict(f["bytes per trial"], TARGETS["bytes per compacted trial"]),
+        + verdict(f["bytes per trial"], TARGETS["bytes per compacted trial"])
+        + f" (+ {f['index bytes per trial']:.0f} bytes/trial of key index)",
         f"files: {f['files']} ({f['parquet files']} Parquet)"
         + (f" {verdict(f['files'], TARGETS['files at 10^6'])}" if n >= 1_000_000 else ""),
         f"write through the driver: {f['write trials/s']:.0f} trials/s "
         + verdict(f["write trials/s"], TARGETS["write trials/s"], most=False)
-        + f"; a job's compaction of its 3 folders {f['job compaction ms']:.0f} ms; "
-        f"compacting the rest at the end {f['final compaction s']:.1f} s",
+        + f"; with the jobs' own compactions {f['driver trials/s']:.0f} trials/s "
+        + verdict(f["driver trials/s"], TARGETS["write trials/s"], most=False)
+        + f" ({f['job compaction ms']:.1f} ms a job); the sweep's end compacting what the "
+        f"jobs left loose {f['sweep end s']:.1f} s; a job's lookup before writing "
+        f"{f['job lookup before ms']:.1f} ms",
         f"lookup of all stored keys: {f['lookup all s']:.2f} s "
         + verdict(f["lookup all s"], TARGETS["lookup all s"]),
         f"one job's lookup (300 keys, 3 folders): {f['job lookup ms']:.1f} ms, "
@@ -241,6 +360,9 @@ def print_row(f: dict, first: dict) -> None:
         + f" [{f['duckdb out'][:60]}]",
         f"Polars scan + group_by: {f['polars s']:.2f} s (import included) [{f['polars out'][:60]}]",
     ]
+    for name, start in CHILDREN.items():
+        if f[f"{name} out"] == "skipped":
+            lines = [f"{start}: skipped" if line.startswith(start) else line for line in lines]
     print("\n".join(lines), flush=True)
 
 

@@ -35,7 +35,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from pipeline import store
+from pipeline import key_index, store
 
 
 @dataclass
@@ -81,12 +81,52 @@ def partition_lock(folder: Path):
 def compact_partition(results_dir, folder: Path, damaged: list[Path] = ()) -> Compaction:
     """Compact one trial folder (see the module docstring); first move the files a
     reader found ``damaged`` aside, so their trials are recomputed."""
+    _deferred.pop(Path(folder), None)
     with partition_lock(folder):
         repair(folder)
         moved = [(p, move_aside(results_dir, p)) for p in damaged if p.exists()]
         done = _merge(results_dir, folder)
         done.moved = moved + done.moved
+        index_unindexed(results_dir, folder)
         return done
+
+
+COMPACT_AT = 8  # loose files a folder may gather before a job's end compacts it
+_deferred: dict[Path, Path] = {}  # folder: results_dir, written and left loose by this process
+
+
+def due(scan: store.Scan, segments: int) -> bool:
+    """Whether a job that wrote ``segments`` into a folder (``scan``: its lookup) should
+    compact it at its end: the folder holds one-trial files of the old layout, damaged
+    files to move aside, compacted files without a valid key index, or, with the job's,
+    :data:`COMPACT_AT` loose files. Else the job only writes its segments, and the end of
+    the sweep (:func:`compact_deferred`) compacts the folders it left loose: a job pays
+    one segment per folder, not a merge."""
+    if scan.legacy or scan.damaged or scan.unindexed:
+        return True
+    return segments > 0 and scan.loose + segments >= COMPACT_AT
+
+
+def defer(results_dir, folder: Path) -> None:
+    """Remember ``folder`` for :func:`compact_deferred`."""
+    _deferred[Path(folder)] = Path(results_dir)
+
+
+def compact_deferred() -> list[str]:
+    """Compact the folders this process deferred (the end of a sweep); one line per file
+    left out, and one if the store refused: the trials stay in their segments, which the
+    next run or ``python -m pipeline.compact`` merges."""
+    lines = []
+    while _deferred:
+        folder, results_dir = _deferred.popitem()
+        try:
+            lines += compact_partition(results_dir, folder).lines()
+        except OSError as err:
+            lines.append(
+                f"could not compact {folder}: {err.strerror or err}; its trials are "
+                "stored in segments, merged by the next run or python -m pipeline.compact"
+            )
+    return lines
 
 
 def compact_store(results_dir, progress: bool = False) -> Compaction:
@@ -123,6 +163,9 @@ def repair(folder: Path) -> None:
     for temp in folder.glob(f"{store.TEMP_PREFIX}*"):
         if abandoned(temp):
             temp.unlink(missing_ok=True)
+    for index in folder.glob(f".{store.COMPACTED_PREFIX}*.keys"):  # their file was merged
+        if not index.with_name(f"{index.stem[1:]}.parquet").exists():
+            index.unlink(missing_ok=True)
 
 
 def abandoned(temp: Path, now: float | None = None) -> bool:
@@ -168,24 +211,49 @@ def _merge(results_dir, folder: Path) -> Compaction:
     table = store.one_row_per_key(pa.concat_tables(tables))
     table = table.take(pc.sort_indices(table, [("seed", "ascending"), ("trial_key", "ascending")]))
     meta = store.partition_meta(**store.partition_of(results_dir, folder))
-    outputs = []
+    outputs, chunks = [], []
     try:
         for start in range(0, table.num_rows, store.MAX_FILE_ROWS):
             chunk = table.slice(start, store.MAX_FILE_ROWS)
-            temp = store.write_temp(chunk, folder, meta, compression="zstd")
+            temp = store.write_temp(chunk, folder, meta, compression="zstd", sync=True)
             outputs.append((temp.name, store.new_name(store.COMPACTED_PREFIX)))
-        journal = _write_journal(folder, outputs, [p.name for p in merged])
+            chunks.append(chunk["trial_key"].to_pylist())
+        journal = _write_journal(folder, outputs, [p.name for p in merged])  # see repair()
     except BaseException:
         for temp, _ in outputs:
             (folder / temp).unlink(missing_ok=True)
         raise
     for temp, final in outputs:
         os.replace(folder / temp, folder / final)
+    store.fsync(folder)  # the merged rows are on the disk before any input is deleted
     for path in merged:
         path.unlink(missing_ok=True)
+        _unlink_index(path)
     journal.unlink()
+    for (_, final), keys in zip(outputs, chunks, strict=True):
+        store.index_file(results_dir, folder / final, keys)
     done.merged, done.written, done.rows = len(merged), len(outputs), table.num_rows
     return done
+
+
+def _unlink_index(path: Path) -> None:
+    index = key_index.index_path(path)
+    if index.exists():
+        index.unlink(missing_ok=True)
+
+
+def index_unindexed(results_dir, folder: Path) -> int:
+    """Build the key index of each compacted file of ``folder`` that lacks a valid one
+    (stores written before indexes existed, an index found stale or damaged), from the
+    file's key column read with its page checksums; returns how many were built. Call
+    under the folder's lock."""
+    built = 0
+    for path, kind in store.trial_files(folder, []):
+        if kind == "compacted" and not store.index_valid(results_dir, path):
+            tables, read, _, _ = store.read_files(results_dir, [(path, kind)], ["trial_key"])
+            if read and store.index_file(results_dir, path, tables[0]["trial_key"].to_pylist()):
+                built += 1
+    return built
 
 
 def _sizes(files: list[tuple[Path, str]]) -> list[tuple[int, Path]]:
@@ -195,7 +263,8 @@ def _sizes(files: list[tuple[Path, str]]) -> list[tuple[int, Path]]:
     for path, kind in files:
         if kind == "compacted":
             try:
-                sizes.append((pq.ParquetFile(path).metadata.num_rows, path))
+                with pa.OSFile(str(path)) as source:
+                    sizes.append((pq.ParquetFile(source).metadata.num_rows, path))
             except (OSError, ValueError, pa.ArrowException):
                 sizes.append((0, path))
     return sizes
@@ -206,11 +275,10 @@ def _write_journal(folder: Path, outputs: list, inputs: list[str]) -> Path:
     temp = store.temp_path(folder)
     try:
         temp.write_text(json.dumps({"outputs": outputs, "inputs": inputs}))
-        os.replace(temp, journal)
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
-    return journal
+    return store.publish(temp, journal)
 
 
 def move_aside(results_dir, path: Path) -> Path:

@@ -5,7 +5,8 @@
 
 Each Hydra job looks up which of its trials are stored (reading the key column of its
 folders), runs only the rest on the configured executor, writes arriving results in
-batches (a segment file at least every 2 s), and compacts its folders at the end.
+batches (a segment file at least every 2 s); a folder is compacted at a job's end when
+it has gathered enough loose files, else once at the end of the sweep.
 """
 
 from __future__ import annotations
@@ -54,14 +55,11 @@ def run_job(cfg) -> dict:
         for p in dict.fromkeys(s.pattern for s in specs)
     }
     keys = [s.key for s in specs]  # each a hash: computed once
-    stored, damaged, loose = set(), {}, set()
+    stored, scans = set(), {}
     for folder in folders.values():
-        found, scan = store.stored_keys(results_dir, folder, keys)
+        found, scans[folder] = store.stored_keys(results_dir, folder, keys)
         stored |= found
-        damaged[folder] = scan.damaged
-        if scan.loose and os.access(folder, os.W_OK):  # e.g. an old store's one-trial files
-            loose.add(folder)
-        _name_once(scan)
+        _name_once(scans[folder])
     force = cfg.force  # a config lookup costs ~50 us: once, not per trial
     todo = [s for s, key in zip(specs, keys, strict=True) if force or key not in stored]
     label = console.job_label(cfg.algo.name, cfg.M, robustness_label(specs[0].params))
@@ -78,16 +76,19 @@ def run_job(cfg) -> dict:
                 bar.update(len(rows))
     finally:
         Tally.stored = before + writer.stored
-    for folder in folders.values():
-        if writer.stored or folder in loose:
-            done = compact.compact_partition(results_dir, folder, damaged[folder])
+    for folder, scan in scans.items():
+        written = writer.segments.get(folder, 0)
+        if compact.due(scan, written) and (written or os.access(folder, os.W_OK)):
+            done = compact.compact_partition(results_dir, folder, scan.damaged)
             for line in done.lines():
                 print(line, file=sys.stderr)
+        elif written:
+            compact.defer(results_dir, folder)
     counts = {
         "total": len(specs),
         "ran": len(todo),
         "stored": len(specs) - len(todo),
-        "damaged": sum(map(len, damaged.values())),
+        "damaged": sum(len(scan.damaged) for scan in scans.values()),
     }
     print(
         f"{label}: {counts['total']} trials, {counts['ran']} ran, "
@@ -214,6 +215,8 @@ def main() -> None:
         try:
             os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))
             _hydra_job()
+            for line in compact.compact_deferred():  # the folders the jobs left loose
+                print(line, file=sys.stderr)
         except ValueError as err:  # preflight's, or Hydra's own refusal of its arguments
             sys.exit(f"error: {err}")
         except Interrupted as stop:

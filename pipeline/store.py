@@ -39,11 +39,13 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from pipeline import key_index
 from pipeline.trial_rows import TrialSpec, params_from_columns
 from shepherding import MODEL_VERSION, Params
 from shepherding.params import EXTENSION_DEFAULTS
@@ -137,13 +139,18 @@ def write_rows(results_dir, rows: list[dict], prefix: str = SEGMENT_PREFIX) -> l
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
         groups.setdefault((row["algo"], row["pattern"], row["M"]), []).append(row)
-    written = []
-    for (algo, pattern, M), group in groups.items():
-        folder = partition_dir(results_dir, algo, pattern, M)
-        table = pa.table({k: [r[k] for r in group] for k in FILE_SCHEMA.names}, FILE_SCHEMA)
-        meta = partition_meta(algo, pattern, M)
-        written.append(_write_file(table, folder, new_name(prefix), meta))
-    return written
+    return [write_group(results_dir, where, group, prefix) for where, group in groups.items()]
+
+
+def write_group(
+    results_dir, where: tuple, rows: list[dict], prefix: str = SEGMENT_PREFIX, sync: bool = False
+) -> Path:
+    """Rows of one partition ``where`` = (algo, pattern, M) as one new file, atomically
+    (with ``sync``, the file and then its folder are fsynced: see :func:`publish`)."""
+    folder = partition_dir(results_dir, *where)
+    table = pa.Table.from_pylist(rows, FILE_SCHEMA)  # the schema's columns only
+    temp = write_temp(table, folder, partition_meta(*where), sync=sync)
+    return publish(temp, folder / new_name(prefix), sync)
 
 
 def write_trial(results_dir, row: dict) -> Path:
@@ -158,16 +165,23 @@ def new_name(prefix: str) -> str:
 
 def partition_meta(algo: str, pattern: str, M: int) -> dict:
     """The footer entry naming a file's partition."""
-    return {PARTITION_META: f"algo={algo}/pattern={pattern}/M={M}".encode()}
+    return {PARTITION_META: partition_name(algo, pattern, M).encode()}
+
+
+def partition_name(algo: str, pattern: str, M: int) -> str:
+    return f"algo={algo}/pattern={pattern}/M={M}"
 
 
 def temp_path(folder: Path) -> Path:
     return folder / f"{TEMP_PREFIX}{os.getpid()}-{secrets.token_hex(4)}-{HOST}{TEMP_SUFFIX}"
 
 
-def write_temp(table: pa.Table, folder: Path, metadata: dict, compression="snappy") -> Path:
+def write_temp(
+    table: pa.Table, folder: Path, metadata: dict, compression="snappy", sync: bool = False
+) -> Path:
     """``table`` as a finished Parquet file under a temporary name in ``folder``
-    (segments: snappy, quick to write; compacted files: zstd, small)."""
+    (segments: snappy, quick to write; compacted files: zstd, small); with ``sync``,
+    its content is on the disk (fsync) when this returns."""
     folder.mkdir(parents=True, exist_ok=True)
     temp = temp_path(folder)
     try:
@@ -178,35 +192,56 @@ def write_temp(table: pa.Table, folder: Path, metadata: dict, compression="snapp
             row_group_size=ROW_GROUP_ROWS,
             write_page_checksum=True,
         )
+        if sync:
+            fsync(temp)
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
     return temp
 
 
-def _write_file(table: pa.Table, folder: Path, name: str, metadata: dict) -> Path:
-    temp = write_temp(table, folder, metadata)
+def fsync(path: Path) -> None:
+    """Flush a file's (or a folder's entries') data to the disk."""
+    fd = os.open(path, os.O_RDONLY)
     try:
-        os.replace(temp, folder / name)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def publish(temp: Path, final: Path, sync: bool = False) -> Path:
+    """Rename a finished temporary into place; with ``sync``, the rename itself is on the
+    disk (the folder fsynced) when this returns, so it survives a power loss."""
+    try:
+        os.replace(temp, final)
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
-    return folder / name
+    if sync:
+        fsync(final.parent)
+    return final
 
 
 class SegmentWriter:
-    """Rows arriving from workers, buffered and written as segments: whenever
-    ``max_rows`` are waiting, at least every ``max_seconds`` (one clock thread per
-    process keeps time while the caller waits for workers), and on :meth:`close`. A
-    kill -9 loses at most the rows of the last ``max_seconds``. ``stored`` counts rows
-    durably written. An OSError of a write propagates from :meth:`append` or
-    :meth:`close`; the rows it could not write stay buffered (the next flush retries
-    them). A trial key appended twice is written once."""
+    """Rows arriving from workers, buffered per partition and written as segments:
+    whenever ``max_rows`` are waiting, at least every ``max_seconds`` (one clock thread
+    per process keeps time while the caller waits for workers), and on :meth:`close`.
+    A kill -9 loses at most the rows of the last ``max_seconds``; a power loss, without
+    ``sync``, also what the OS had not yet written back (see the README). ``stored``
+    counts rows durably written, ``segments`` the segments written per folder. An
+    OSError of a write propagates from :meth:`append` or :meth:`close`; the rows it
+    could not write stay buffered (the next flush retries them). A trial key appended
+    twice is written once."""
 
-    def __init__(self, results_dir, max_rows: int = 2048, max_seconds: float = 2.0):
+    def __init__(
+        self, results_dir, max_rows: int = 2048, max_seconds: float = 2.0, sync: bool = False
+    ):
         self.results_dir, self.max_rows, self.max_seconds = results_dir, max_rows, max_seconds
+        self.sync = sync
         self.stored = 0
-        self._buffer: list[dict] = []
+        self.segments: dict[Path, int] = {}
+        self._buffers: dict[tuple, list[dict]] = {}
+        self._waiting = 0
         self._keys: set[str] = set()
         self._since = 0.0
         self._error: BaseException | None = None
@@ -217,11 +252,15 @@ class SegmentWriter:
         self._raise_pending()
         with self._lock:
             for row in rows:
-                if row["trial_key"] not in self._keys:
-                    self._keys.add(row["trial_key"])
-                    self._since = self._since if self._buffer else time.monotonic()
-                    self._buffer.append(row)
-            if len(self._buffer) >= self.max_rows:
+                key = row["trial_key"]
+                if key not in self._keys:
+                    self._keys.add(key)
+                    if not self._waiting:
+                        self._since = time.monotonic()
+                    where = (row["algo"], row["pattern"], row["M"])
+                    self._buffers.setdefault(where, []).append(row)
+                    self._waiting += 1
+            if self._waiting >= self.max_rows:
                 self._flush()
 
     def close(self) -> None:
@@ -241,21 +280,21 @@ class SegmentWriter:
             _CLOCK.forget(self)
 
     def _flush(self) -> None:
-        """Write the buffer, a segment per partition; what was written leaves the buffer
+        """Write the buffers, a segment per partition; what was written leaves the buffer
         even when a later partition's write fails."""
-        groups: dict[tuple, list[dict]] = {}
-        for row in self._buffer:
-            groups.setdefault((row["algo"], row["pattern"], row["M"]), []).append(row)
-        for where, group in groups.items():
-            write_rows(self.results_dir, group)
-            self.stored += len(group)
-            self._buffer = [r for r in self._buffer if (r["algo"], r["pattern"], r["M"]) != where]
+        for where in list(self._buffers):
+            rows = self._buffers[where]
+            folder = write_group(self.results_dir, where, rows, sync=self.sync).parent
+            del self._buffers[where]
+            self._waiting -= len(rows)
+            self.stored += len(rows)
+            self.segments[folder] = self.segments.get(folder, 0) + 1
 
     def flush_if_due(self) -> None:
         """Called by the clock thread: write the buffer once it is ``max_seconds`` old;
         an error is kept for the caller's thread."""
         with self._lock:
-            if self._error is None and self._buffer:
+            if self._error is None and self._waiting:
                 if time.monotonic() - self._since >= self.max_seconds:
                     try:
                         self._flush()
@@ -304,8 +343,10 @@ class Scan(NamedTuple):
     """What one trial folder holds: ``table`` of its valid rows (one per trial key), and
     the files not counted: ``damaged`` (unreadable or not this store's schema),
     ``misplaced`` (a trial file of another folder), ``foreign`` (not a trial file of
-    this store at all); ``files`` read, of which ``loose`` are not compacted yet, and
-    ``duplicates``, rows of a key already read."""
+    this store at all); ``files`` read, of which ``loose`` are not compacted yet
+    (``legacy`` of them one-trial files of the old layout), ``duplicates``, rows of a
+    key already read, and (lookups only) the compacted files ``unindexed``, whose key
+    index was missing or not valid."""
 
     table: pa.Table
     damaged: list[Path]
@@ -314,6 +355,8 @@ class Scan(NamedTuple):
     files: int
     loose: int
     duplicates: int
+    legacy: int = 0
+    unindexed: tuple = ()
 
 
 def scan_partition(results_dir, folder: Path, columns: list[str] | None = None) -> Scan:
@@ -328,7 +371,8 @@ def scan_partition(results_dir, folder: Path, columns: list[str] | None = None) 
     unique = one_row_per_key(table)
     duplicates = table.num_rows - unique.num_rows
     loose = sum(kind != "compacted" for _, kind in files)
-    return Scan(unique, damaged, misplaced, foreign, len(read), loose, duplicates)
+    legacy = sum(kind == "legacy" for _, kind in files)
+    return Scan(unique, damaged, misplaced, foreign, len(read), loose, duplicates, legacy)
 
 
 def read_files(results_dir, files: list[tuple[Path, str]], columns: list[str]) -> tuple:
@@ -405,18 +449,22 @@ def _kind(name: str) -> str | None:
 
 
 def read_file(results_dir, path: Path, kind: str, columns: list[str]) -> pa.Table:
-    parquet = pq.ParquetFile(path, page_checksum_verification=True)
-    if kind == "legacy":
-        return _read_legacy(results_dir, path, parquet).select(columns)
-    schema = parquet.schema_arrow
-    found = (schema.metadata or {}).get(PARTITION_META)
-    if {PARTITION_META: found} != partition_meta(**partition_of(results_dir, path.parent)):
-        raise MisplacedError
-    if upgrade(schema.empty_table()).schema.remove_metadata() != FILE_SCHEMA:
-        raise ValueError("not this store's schema")
-    missing = [c for c in columns if c not in schema.names]
-    table = parquet.read([c for c in columns if c not in missing], use_threads=False)
-    return upgrade(table, pa.schema([FILE_SCHEMA.field(c) for c in columns])).select(columns)
+    with pa.OSFile(str(path)) as source:  # a plain file: no filesystem lookup per file
+        parquet = pq.ParquetFile(source, page_checksum_verification=True)
+        if kind == "legacy":
+            return _read_legacy(results_dir, path, parquet).select(columns)
+        schema = parquet.schema_arrow
+        found = (schema.metadata or {}).get(PARTITION_META)
+        if {PARTITION_META: found} != partition_meta(**partition_of(results_dir, path.parent)):
+            raise MisplacedError
+        current = schema.remove_metadata().equals(FILE_SCHEMA)  # as written today: quick
+        if not current and upgrade(schema.empty_table()).schema.remove_metadata() != FILE_SCHEMA:
+            raise ValueError("not this store's schema")
+        missing = [c for c in columns if c not in schema.names]
+        table = parquet.read([c for c in columns if c not in missing], use_threads=False)
+    if not current:
+        table = upgrade(table, pa.schema([FILE_SCHEMA.field(c) for c in columns]))
+    return table.select(columns).replace_schema_metadata(None)
 
 
 def _read_legacy(results_dir, path: Path, parquet: pq.ParquetFile) -> pa.Table:
@@ -489,11 +537,52 @@ def upgrade(table: pa.Table, schema: pa.Schema = None) -> pa.Table:
 
 
 def stored_keys(results_dir, folder: Path, keys: Iterable[str]) -> tuple[set[str], Scan]:
-    """Which of ``keys`` ``folder`` holds (its key column only), and the scan."""
-    scan = scan_partition(results_dir, folder, ["trial_key"])
-    wanted = pa.array(list(keys), pa.string())
-    found = wanted.filter(pc.is_in(wanted, value_set=scan.table["trial_key"]))
-    return set(found.to_pylist()), scan
+    """Which of ``keys`` ``folder`` holds, and the scan (its table: the keys found).
+    A compacted file is asked through its key index (:mod:`pipeline.key_index`), so the
+    cost follows ``keys``, not the folder's size; any other file, or one whose index is
+    not valid, by reading its key column."""
+    keys = list(keys)
+    foreign = []
+    files = trial_files(folder, foreign)
+    wanted = key_index.codes(keys)
+    where = partition_name(**partition_of(results_dir, folder))
+    hits = np.zeros(len(keys), bool)
+    unread, indexed = [], 0
+    for path, kind in files:
+        hit = None
+        if kind == "compacted" and wanted is not None:
+            hit = key_index.lookup(path, where, wanted)
+        if hit is None:
+            unread.append((path, kind))
+        else:
+            hits |= hit
+            indexed += 1
+    tables, read, damaged, misplaced = read_files(results_dir, unread, ["trial_key"])
+    if tables:
+        column = pa.concat_tables(tables)["trial_key"]
+        hits |= pc.is_in(pa.array(keys, pa.string()), value_set=column).to_numpy(False)
+    found = [k for k, hit in zip(keys, hits, strict=True) if hit]
+    unindexed = tuple(p for p, kind in unread if kind == "compacted" and p in read)
+    loose = sum(kind != "compacted" for _, kind in files)
+    legacy = sum(kind == "legacy" for _, kind in files)
+    table = pa.table({"trial_key": pa.array(found, pa.string())})
+    files_read = indexed + len(read)
+    scan = Scan(table, damaged, misplaced, foreign, files_read, loose, 0, legacy, unindexed)
+    return set(found), scan
+
+
+def index_file(results_dir, path: Path, keys: list[str]) -> Path | None:
+    """Write the key index of the compacted file ``path`` from its trial keys (see
+    :mod:`pipeline.key_index`); None when its keys are not all trial keys."""
+    where = partition_name(**partition_of(results_dir, path.parent))
+    return key_index.write(path, keys, where, temp_path(path.parent))
+
+
+def index_valid(results_dir, path: Path) -> bool:
+    """Whether the compacted file ``path`` has a key index naming it as it is now."""
+    where = partition_name(**partition_of(results_dir, path.parent))
+    empty = (np.zeros(0, np.uint64), np.zeros(0, np.uint32))
+    return key_index.lookup(path, where, empty) is not None
 
 
 def stored_rows(results_dir, folder: Path, keys: Iterable[str]) -> pa.Table:

@@ -76,11 +76,12 @@ def _steps(tmp_path) -> int:
 
 
 def test_compaction_counts_its_steps(tmp_path):
-    # journal renamed into place, output renamed, 4 inputs deleted, journal deleted
-    assert _steps(tmp_path) == 7
+    # journal renamed into place, output renamed, 4 inputs deleted, journal deleted,
+    # the output's key index renamed into place
+    assert _steps(tmp_path) == 8
 
 
-@pytest.mark.parametrize("kill_at", range(7))
+@pytest.mark.parametrize("kill_at", range(8))
 def test_kill_9_at_any_step_of_compaction_loses_nothing(tmp_path, kill_at):
     folder = _store(tmp_path)
     expected = table(tmp_path)
@@ -95,4 +96,5 @@ def test_kill_9_at_any_step_of_compaction_loses_nothing(tmp_path, kill_at):
     assert table(tmp_path).equals(expected)
     assert sorted(raw_keys(tmp_path)) == sorted(expected["trial_key"])
     left = sorted(p.name for p in folder.iterdir())
-    assert len(left) == 2 and left[0] == ".lock" and left[1].startswith("part-"), left
+    assert len(left) == 3 and left[0] == ".lock" and left[2].startswith("part-"), left
+    assert left[1] == f".{left[2][: -len('.parquet')]}.keys"  # its key index, rebuilt if lost

@@ -119,8 +119,9 @@ def test_compact_migrates_the_old_layout_with_keys_and_values_unchanged(old_stor
     pd.testing.assert_frame_equal(after, before)
     for folder in store.partitions(old_store):
         names = sorted(p.name for p in folder.iterdir())
-        assert [n for n in names if not n.startswith(".")][0].startswith("part-")
-        assert len(names) == 2 and ".lock" in names  # the abandoned temporary is gone
+        (data,) = [n for n in names if not n.startswith(".")]
+        assert data.startswith("part-")  # the abandoned temporary is gone; the key index made
+        assert names == [".lock", f".{data[: -len('.parquet')]}.keys", data]
     assert sorted(raw_keys(old_store)) == sorted(before["trial_key"])
     assert tool_cli("verify", old_store).returncode == 0
 
