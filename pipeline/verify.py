@@ -41,14 +41,14 @@ def verify(results_dir, progress: bool = False) -> tuple[list[str], dict]:
         wrong = misrecorded(results_dir, folder, scan.table)
         keyed, lines = _check_keys(results_dir, folder, scan, wrong)
         problems += lines + store.problems(scan) + _move_damaged(results_dir, folder, scan.damaged)
+        totals["not counted"] += len(scan.damaged + scan.misplaced + scan.foreign + keyed)
+        totals["duplicates"] += scan.duplicates
         if keyed:  # files holding a row that does not hash to its key: damaged too
             problems += [f"skipping damaged trial file {p}" for p in keyed]
             problems += _move_damaged(results_dir, folder, keyed)
             scan = store.scan_partition(results_dir, folder)  # without them, once moved
         totals["trials"] += scan.table.num_rows
         totals["files"] += scan.files
-        totals["not counted"] += len(scan.damaged + scan.misplaced + scan.foreign + keyed)
-        totals["duplicates"] += scan.duplicates
         totals["unfinished"] += len(list(folder.glob(f"{store.JOURNAL_PREFIX}*.json")))
     return problems, totals
 
