@@ -153,14 +153,20 @@ def lookup(data: Path, partition: str, wanted: tuple[np.ndarray, np.ndarray]) ->
     return found
 
 
+def valid(data: Path, partition: str) -> bool:
+    """Whether ``data``'s index names it as it is now and every block's CRC holds."""
+    index = _open(data, partition)
+    if index is None:
+        return False
+    hi, lo, crcs, block = index
+    return all(_block_crc(hi, lo, s, block) == crcs[s // block] for s in range(0, len(hi), block))
+
+
 def matches(data: Path, partition: str, keys: list[str]) -> bool:
     """Whether ``data``'s index is valid in full and holds exactly ``keys`` (the file's
     trial_key column): what ``pipeline.verify`` checks."""
     index, found = _open(data, partition), codes(keys)
-    if index is None or found is None:
+    if index is None or found is None or not valid(data, partition):
         return False
-    hi, lo, crcs, block = index
     order = np.lexsort((found[1], found[0]))
-    if not (np.array_equal(hi, found[0][order]) and np.array_equal(lo, found[1][order])):
-        return False
-    return all(_block_crc(hi, lo, s, block) == crcs[s // block] for s in range(0, len(hi), block))
+    return np.array_equal(index[0], found[0][order]) and np.array_equal(index[1], found[1][order])

@@ -579,10 +579,9 @@ def index_file(results_dir, path: Path, keys: list[str]) -> Path | None:
 
 
 def index_valid(results_dir, path: Path) -> bool:
-    """Whether the compacted file ``path`` has a key index naming it as it is now."""
-    where = partition_name(**partition_of(results_dir, path.parent))
-    empty = (np.zeros(0, np.uint64), np.zeros(0, np.uint32))
-    return key_index.lookup(path, where, empty) is not None
+    """Whether the compacted file ``path`` has a key index naming it as it is now, every
+    block of it intact."""
+    return key_index.valid(path, partition_name(**partition_of(results_dir, path.parent)))
 
 
 def stored_rows(results_dir, folder: Path, keys: Iterable[str]) -> pa.Table:
