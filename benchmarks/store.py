@@ -233,11 +233,12 @@ def measure(trials: int, root: Path, skip: list[str]) -> dict:
     found = sum(len(store.stored_keys(results, f, k)[0]) for f, k in keys.items())
     figures["lookup all s"] = time.perf_counter() - start
     assert found == n, (found, n)
-    start = time.perf_counter()  # job 0's own lookup: its 3 folders, its 300 keys
-    for pattern in PATTERNS:
-        folder = store.partition_dir(results, ALGOS[0], pattern, MS[0])
+    job = [store.partition_dir(results, ALGOS[0], p, MS[0]) for p in PATTERNS]  # job 0's
+    for folder in job:
         assert len(store.stored_keys(results, folder, keys[folder][:SEEDS])[0]) == SEEDS
-    figures["job lookup ms"] = (time.perf_counter() - start) * 1e3
+    figures["job lookup ms"] = 1e3 * _best(
+        lambda: [store.stored_keys(results, f, keys[f][:SEEDS]) for f in job]
+    )
     figures["folder trials"] = n / (len(ALGOS) * len(MS) * len(PATTERNS))
     print(f"  ({n} trials written and looked up: {figures})", flush=True)
     tree = store.trials_root(results)
@@ -342,7 +343,7 @@ def print_row(f: dict, first: dict) -> None:
         f"{f['job lookup before ms']:.1f} ms",
         f"lookup of all stored keys: {f['lookup all s']:.2f} s "
         + verdict(f["lookup all s"], TARGETS["lookup all s"]),
-        f"one job's lookup (300 keys, 3 folders): {f['job lookup ms']:.1f} ms, "
+        f"one job's lookup (300 keys, 3 folders; least of 5): {f['job lookup ms']:.1f} ms, "
         f"{growth:.1f}x the first store's (target: not growing with other jobs' trials)",
         f"verify in full: {f['verify s']:.1f} s " + verdict(f["verify s"], TARGETS["verify s"]),
         f"report: {f['report s']:.1f} s "
