@@ -161,7 +161,7 @@ def folder_growth(root: Path, sizes: list[int]) -> list[tuple[int, float, float]
     base = pa.Table.from_pylist(job_rows(0, np.random.default_rng(2))[:SEEDS], store.FILE_SCHEMA)
     meta = store.partition_meta("proposed", "top_right", 1)
     held, figures = 0, []
-    for size in sorted(sizes):
+    for size in sorted(set(sizes)):
         while held < size:
             n = min(size - held, store.MAX_FILE_ROWS)
             hexes = os.urandom(12 * n).hex()
@@ -313,7 +313,7 @@ def main() -> None:
             "its outputs and their folder before deleting its inputs: included above)"
         )
         print("== a job's lookup (300 keys, 100 stored) as its folder grows (compacted)")
-        for held, with_index, before in folder_growth(root, args.trials):
+        for held, with_index, before in folder_growth(root, [10**4, 10**5, *args.trials]):
             print(
                 f"{held} trials in the folder: {with_index:.1f} ms with the key index, "
                 f"{before:.1f} ms reading the folder's key column (before the index)"

@@ -5,18 +5,22 @@ A compaction, under the folder's lock (``.lock``, so overlapping runs take turns
 
 1. repairs what an interrupted one left (its journal, below) and removes temporaries
    that are provably abandoned (their writer's pid is gone on this host, or they are
-   older than an hour);
+   older than an hour) and key indexes whose file is gone;
 2. reads its inputs in full (page checksums verified): every segment and old-layout
    file, and the compacted files at most 4x the size of what joins them (so files grow
    geometrically and a row is rewritten O(log n) times); a damaged input is moved to
    ``<results_dir>/damaged/``, a misplaced or foreign file is left where it is;
-3. writes the merged rows, one per trial key, as finished temporaries, then a journal
-   ``.compact-*.json`` naming them and the inputs, renames them into place, deletes the
-   inputs and the journal.
+3. writes the merged rows, one per trial key, as finished temporaries (fsynced), then
+   a journal ``.compact-*.json`` naming them and the inputs, renames them into place,
+   fsyncs the folder (so a power loss cannot keep the deletions and lose the merged
+   rows), deletes the inputs and the journal;
+4. writes the key index of each new file (:mod:`pipeline.key_index`), and of any
+   compacted file whose index is missing or not valid.
 
 A kill -9 at any step loses nothing: before the journal, the inputs are untouched;
 after it, the next compaction (or run of the same folder) finishes the renames and
-deletions. In between, the package's readers keep one row per trial key anyway.
+deletions. In between, the package's readers keep one row per trial key anyway. A run
+compacts a folder at a job's end only when :func:`due`, else at the end of its sweep.
 """
 
 from __future__ import annotations
