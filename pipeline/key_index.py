@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import re
 import zlib
 from pathlib import Path
 
@@ -31,7 +30,6 @@ import numpy as np
 
 MAGIC = "shepherding-keys-1"
 BLOCK = 128  # keys per CRC: a lookup hashes at most this many keys per key it asks for
-HEX = re.compile(r"[0-9a-f]*")
 
 
 def index_path(data: Path) -> Path:
@@ -57,12 +55,16 @@ def footer_id(data: Path) -> str:
 def codes(keys: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
     """(first 8 bytes, last 4 bytes) of each key as integers; None unless every key is 24
     lowercase hex digits (a trial key)."""
-    if not all(len(k) == 24 for k in keys):
+    if keys and set(map(len, keys)) != {24}:
         return None
     joined = "".join(keys)
-    if HEX.fullmatch(joined) is None:
+    try:
+        raw = bytes.fromhex(joined)  # refuses anything but hex digits and whitespace
+    except ValueError:
         return None
-    both = np.frombuffer(bytes.fromhex(joined), dtype=[("hi", ">u8"), ("lo", ">u4")])
+    if len(raw) != 12 * len(keys) or joined != joined.lower():  # whitespace, upper case
+        return None
+    both = np.frombuffer(raw, dtype=[("hi", ">u8"), ("lo", ">u4")])
     return both["hi"].astype(np.uint64), both["lo"].astype(np.uint32)
 
 
@@ -121,7 +123,7 @@ def _open(data: Path, partition: str) -> tuple | None:
         return None
     if n == 0:
         return np.zeros(0, "<u8"), np.zeros(0, "<u4"), np.zeros(0, "<u4"), block
-    raw = np.memmap(index_path(data), np.uint8, "r")
+    raw = np.asarray(np.memmap(index_path(data), np.uint8, "r"))  # plain views: quick slices
     hi = raw[len(line) : len(line) + 8 * n].view("<u8")
     lo = raw[len(line) + 8 * n : len(line) + 12 * n].view("<u4")
     crcs = raw[len(line) + 12 * n :].view("<u4")

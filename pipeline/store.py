@@ -28,6 +28,7 @@ keep their trial keys, so nothing stored is recomputed.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import os
 import re
 import secrets
@@ -561,7 +562,7 @@ def stored_keys(results_dir, folder: Path, keys: Iterable[str]) -> tuple[set[str
     if tables:
         column = pa.concat_tables(tables)["trial_key"]
         hits |= pc.is_in(pa.array(keys, pa.string()), value_set=column).to_numpy(False)
-    found = [k for k, hit in zip(keys, hits, strict=True) if hit]
+    found = list(itertools.compress(keys, hits.tolist()))
     unindexed = tuple(p for p, kind in unread if kind == "compacted" and p in read)
     loose = sum(kind != "compacted" for _, kind in files)
     legacy = sum(kind == "legacy" for _, kind in files)
