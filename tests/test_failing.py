@@ -92,7 +92,10 @@ def test_disk_full_stops_at_the_first_failed_write_in_one_line(tmp_path):
             f"error: cannot write {store.trials_root(results)}: no space left on device; "
             f"{n} trials stored, rerun to continue"
         )
-        assert ran_counts(out) == []  # the first job stopped; the other three never ran
+        # the job that met the full disk stopped, the ones after it never ran; the ones
+        # before it (their segments fit, their compaction deferred to the sweep's end) are whole
+        done = ran_counts(out)
+        assert len(done) < 4 and all(r == 30 for r in done) and n >= 30 * len(done)
         assert leftovers(results) == []
         assert store.read_trials(results)[1] == []  # every stored file is intact
         moved = tmp_path / "moved"
