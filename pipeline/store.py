@@ -133,14 +133,17 @@ def partition_of(results_dir, folder: Path) -> dict:
 # ---------------------------------------------------------------- writing
 
 
-def write_rows(results_dir, rows: list[dict], prefix: str = SEGMENT_PREFIX) -> list[Path]:
+def write_rows(
+    results_dir, rows: list[dict], prefix: str = SEGMENT_PREFIX, sync: bool = False
+) -> list[Path]:
     """Store rows (dicts as made by :func:`pipeline.trial_rows.trial_row` plus provenance)
-    as one new segment file per partition, each atomically. An OSError (disk full,
-    read-only store) propagates, and no partial file is left behind."""
+    as one new segment file per partition, each atomically (``sync``: see
+    :func:`write_group`). An OSError (disk full, read-only store) propagates, and no
+    partial file is left behind."""
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
         groups.setdefault((row["algo"], row["pattern"], row["M"]), []).append(row)
-    return [write_group(results_dir, where, group, prefix) for where, group in groups.items()]
+    return [write_group(results_dir, w, group, prefix, sync) for w, group in groups.items()]
 
 
 def write_group(
@@ -285,7 +288,8 @@ class SegmentWriter:
         even when a later partition's write fails."""
         for where in list(self._buffers):
             rows = self._buffers[where]
-            folder = write_group(self.results_dir, where, rows, sync=self.sync).parent
+            (written,) = write_rows(self.results_dir, rows, SEGMENT_PREFIX, self.sync)
+            folder = written.parent
             del self._buffers[where]
             self._waiting -= len(rows)
             self.stored += len(rows)
