@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pandas as pd
@@ -64,7 +65,10 @@ def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
         out.write_text("summary.md", text + "\n".join(studied))
         return
     progress(f"summarising {len(trials)} trials")
-    summary, pairs = summarise(trials), paired(trials, options.baseline)
+    with ThreadPoolExecutor(max_workers=1) as pool:  # both tables at once: the bootstrap's
+        pairing = pool.submit(paired, trials, options.baseline)  # loops release the GIL
+        summary = summarise(trials)
+        pairs = pairing.result()
     summary.to_csv(out.path("summary.csv"), index=False)
     pairs.to_csv(out.path("paired.csv"), index=False)
     setting = figure_setting(trials)

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 
-from scipy.stats import binomtest
+import numpy as np
+from scipy.stats import binom
 
 from pipeline.report.stats import LEVEL, wilson_interval
 
@@ -40,5 +41,38 @@ def newcombe_paired_interval(a: int, b: int, c: int, d: int, level: float = LEVE
 
 
 def mcnemar_exact_p(b: int, c: int) -> float:
-    """McNemar's exact two-sided p-value from the discordant pairs (1 when there are none)."""
-    return binomtest(b, b + c, 0.5).pvalue if b + c else 1.0
+    """McNemar's exact two-sided p-value from the discordant pairs (1 when there are none).
+
+    ``scipy.stats.binomtest(b, b + c, 0.5).pvalue`` step for step: the pmf at b; the
+    other tail's first term at most pmf(b) (1 + 1e-7), found by the same binary search
+    over the pmf, here read from one vectorised ``binom.pmf`` over 0..n (the same values
+    as scipy's one-by-one calls); then the same cdf + sf sum."""
+    b, n = int(b), int(b) + int(c)
+    if n == 0:
+        return 1.0
+    if 2 * b == n:
+        return 1.0
+    pmf = binom.pmf(np.arange(n + 1), n, 0.5)
+    d, rerr = pmf[b], 1 + 1e-7
+    if b < 0.5 * n:
+        ix = _search(-pmf, -d * rerr, int(np.ceil(0.5 * n)), n)
+        y = n - ix + int(d * rerr == pmf[ix])
+        pval = binom.cdf(b, n, 0.5) + binom.sf(n - y, n, 0.5)
+    else:
+        ix = _search(pmf, d * rerr, 0, int(np.floor(0.5 * n)))
+        pval = binom.cdf(ix, n, 0.5) + binom.sf(b - 1, n, 0.5)
+    return min(1.0, pval)
+
+
+def _search(a: np.ndarray, d: float, lo: int, hi: int) -> int:
+    """scipy's ``_binary_search_for_binom_tst`` over the values ``a``: the i in [lo, hi]
+    with a[i] <= d < a[i + 1] (a ascending on [lo, hi])."""
+    while lo < hi:
+        mid = lo + (hi - lo) // 2
+        if a[mid] < d:
+            lo = mid + 1
+        elif a[mid] > d:
+            hi = mid - 1
+        else:
+            return mid
+    return lo if a[lo] <= d else lo - 1

@@ -2,7 +2,8 @@
 
 The bootstrap is a plain vectorised percentile bootstrap of the mean (Efron & Tibshirani
 1993, ch. 13): resample the n values with replacement ``n_boot`` times, take the 2.5 % and
-97.5 % quantiles of the resampled means. Its generator is seeded from a text key naming
+97.5 % quantiles of the resampled means (:mod:`pipeline.report.resample` computes them
+without building the resample, to the bit). Its generator is seeded from a text key naming
 the cell, so a cell's interval is reproducible to the digit and does not depend on which
 other cells are in the report.
 """
@@ -10,9 +11,12 @@ other cells are in the report.
 from __future__ import annotations
 
 import hashlib
+import math
 
 import numpy as np
-from scipy.stats import binomtest
+from scipy.special import ndtri
+
+from pipeline.report.resample import resampled_means
 
 BASE_SEED = 20240601
 N_BOOT = 4000
@@ -21,11 +25,21 @@ LEVEL = 0.95
 
 def wilson_interval(k: int, n: int, level: float = LEVEL) -> tuple[float, float]:
     """The Wilson score interval for k successes in n trials (n >= 1), no continuity
-    correction: (p + z^2/2n -/+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)."""
+    correction: (p + z^2/2n -/+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n).
+
+    The same operations in the same order as ``scipy.stats.binomtest(k, n)
+    .proportion_ci(level, method="wilson")`` (Newcombe 1998's form), so the same bits,
+    without the p-value that binomtest computes first."""
+    k, n = int(k), int(n)
     if n < 1:
         raise ValueError(f"n={n} is not allowed: need at least one trial")
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="wilson")
-    return float(ci.low), float(ci.high)
+    if not 0 <= k <= n:
+        raise ValueError(f"k={k} is not allowed: need 0 <= k <= n={n}")
+    p, z = k / n, ndtri(0.5 + 0.5 * level)
+    denom = 2 * (n + z**2)
+    center = (2 * n * p + z**2) / denom
+    delta = z / denom * math.sqrt(4 * n * p * (1 - p) + z**2)
+    return (0.0 if k == 0 else float(center - delta)), (1.0 if k == n else float(center + delta))
 
 
 def rng_for(key: str) -> np.random.Generator:
@@ -50,8 +64,7 @@ def bootstrap_mean_ci(
     n, k = values.shape
     if n < 2:
         return np.full(k, np.nan), np.full(k, np.nan)
-    rows = rng.integers(0, n, size=(n_boot, n))
-    means = values[rows].mean(axis=1)  # [n_boot, k]
+    means = resampled_means(values, rng, n_boot)  # [n_boot, k]
     tail = 100 * (1 - level) / 2
     lo, hi = np.percentile(means, [tail, 100 - tail], axis=0)
     return lo, hi

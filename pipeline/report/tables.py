@@ -86,8 +86,9 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     then RMST with its interval, the median time to success, and the achieved
     half-widths: of the success interval, and of the RMST interval relative to RMST."""
     keys = cell_columns(trials)
+    used = [*keys, "seed", "trial_key", "success", "steps", "path_length", "max_steps"]
     rows = []
-    for values, cell in canonical(trials).groupby(keys, sort=False):
+    for values, cell in canonical(trials[list(dict.fromkeys(used))]).groupby(keys, sort=False):
         n, k = len(cell), int(cell["success"].sum())
         won = cell.loc[cell["success"], ["steps", "path_length"]].to_numpy(dtype=float)
         label = _label("summary", keys, values)
