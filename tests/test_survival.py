@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from scipy.stats import binomtest
 
 from pipeline.report.matched import mcnemar_exact_p, newcombe_paired_interval
 from pipeline.report.stats import rng_for
@@ -94,6 +95,14 @@ def test_mcnemar_exact_by_hand():
     assert mcnemar_exact_p(3, 1) == pytest.approx(0.625)
     assert mcnemar_exact_p(0, 3) == pytest.approx(0.25)  # 2 * (1/2)^3
     assert mcnemar_exact_p(0, 0) == 1.0
+
+
+def test_mcnemar_is_scipys_binomtest_to_the_bit():
+    pairs = [(b, c) for b in range(40) for c in range(40)]
+    pairs += [tuple(map(int, p)) for p in np.random.default_rng(0).integers(0, 900, (100, 2))]
+    for b, c in [*pairs, (500, 500), (1000, 3), (3, 1000)]:
+        expected = binomtest(b, b + c, 0.5).pvalue if b + c else 1.0
+        assert mcnemar_exact_p(b, c) == expected, (b, c)
 
 
 @pytest.fixture(scope="module")
