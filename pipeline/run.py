@@ -24,7 +24,7 @@ import hydra
 from omegaconf import OmegaConf
 
 import shepherding
-from pipeline import compact, console, executors, replication, store
+from pipeline import compact, console, executors, store
 from pipeline.config import preflight, robustness_label, skip_note, trial_specs
 from pipeline.executors import ExecutorLostError, checked, run_dask, run_local
 from pipeline.stopping import (
@@ -189,6 +189,8 @@ def _hydra_job(cfg) -> None:
     _jobs_run += 1
     try:
         if cfg.replication.name == "precision" and skip_note(cfg) is None:
+            from pipeline import replication  # scipy.stats: only for this (1 s of CPU)
+
             run_job(replication.pilot_cfg(cfg))
             for job in replication.second_stage(cfg):
                 run_job(job)
@@ -206,6 +208,26 @@ def _hydra_job(cfg) -> None:
         sys.exit(cannot_write_line(store.trials_root(cfg.results_dir), err))
 
 
+def _compose_each_job_once() -> None:
+    """Hydra's BasicSweeper composes every job's config twice: once to check that the
+    whole batch composes (``validate_batch_is_legal``), then again to launch each job.
+    :func:`pipeline.config.preflight` has checked every value of every job before Hydra
+    starts, so the first pass is dropped: it was over a third of a warm sweep's time
+    (issue 15). Any other sweeper (a plug-in's) keeps its check. (Patched on the base
+    class: Hydra re-executes its core plug-in modules when it scans for plug-ins, so a
+    patch on BasicSweeper itself would be lost.)"""
+    from hydra.plugins.sweeper import Sweeper
+
+    check = getattr(Sweeper.validate_batch_is_legal, "__wrapped__", Sweeper.validate_batch_is_legal)
+
+    @functools.wraps(check)
+    def checked_by_preflight(self, batch) -> None:
+        if type(self).__name__ != "BasicSweeper":
+            check(self, batch)
+
+    Sweeper.validate_batch_is_legal = checked_by_preflight
+
+
 def main() -> None:
     start = time.perf_counter()
     # A sweep that stops early cancels joblib's queued batches on purpose: no warning.
@@ -213,6 +235,7 @@ def main() -> None:
     with signals_raise_interrupted():
         try:
             os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))
+            _compose_each_job_once()
             _hydra_job()
         except ValueError as err:  # preflight's, or Hydra's own refusal of its arguments
             sys.exit(f"error: {err}")
