@@ -92,7 +92,8 @@ def departures(shown: pd.DataFrame, skip: tuple[str, ...] = ()) -> str:
     for column in PARAM_COLUMNS:
         rows = shown
         if column in UNREAD_VALUES:
-            rows = shown[[column in reads(a) for a in shown["algo"]]]
+            readers = [a for a in shown["algo"].unique() if column in reads(a)]
+            rows = shown[shown["algo"].isin(readers)]
         values = sorted(rows[column].unique()) if column not in skip else []
         if any(v != PAPER[column] for v in values):
             parts.append(f"{column}={'/'.join(_text(v) for v in values)}")

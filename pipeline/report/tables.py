@@ -88,7 +88,8 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     keys = cell_columns(trials)
     used = [*keys, "seed", "trial_key", "success", "steps", "path_length", "max_steps"]
     rows = []
-    for values, cell in canonical(trials[list(dict.fromkeys(used))]).groupby(keys, sort=False):
+    cells = canonical(trials[list(dict.fromkeys(used))]).groupby(keys, sort=False)
+    for values, cell in cells[["success", "steps", "path_length", "max_steps"]]:
         n, k = len(cell), int(cell["success"].sum())
         won = cell.loc[cell["success"], ["steps", "path_length"]].to_numpy(dtype=float)
         label = _label("summary", keys, values)
