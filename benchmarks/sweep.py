@@ -1,14 +1,22 @@
 """Time the issue's 4,800-trial sweep through the real CLI, cold and warm.
 
     python benchmarks/sweep.py [--executor dask] [--seeds 100] [--before /work/wt-base]
+                               [--inside 25] [--warm RESULTS]
 
 cold: empty results (numba's cache warm, by a first tiny run); warm: everything stored.
-Prints trials per second and the share of worker time spent outside the kernel (1 -
-the trials' own simulate time / (elapsed x workers)). With ``--executor dask`` the same
-cold sweep also runs on a 2-worker LocalCluster, and the throughput ratio is printed.
+Prints trials per second and the share of the workers' time spent outside the trials (1 -
+the trials' own wall time / (elapsed x workers)). With ``--warm RESULTS`` (a store
+holding the sweep) only warm reruns are timed, best of 3, and those of ``--before``.
+With ``--executor dask`` the same cold sweep also runs on a 2-worker LocalCluster, and
+the throughput ratio is printed.
 With ``--before DIR`` the same cold and warm sweeps also run with the code checked out
 in DIR (e.g. main before a change), and the ratios are printed.
-Targets on the 2-core machine: cold <= 180 s, warm <= 3 s, dask >= 80% of local.
+With ``--inside N`` the first N seeds of the same sweep's trials are also run one after
+another in this process, timing the kernel's ``run_steps`` against the whole
+``trial_row`` (what a worker does per trial: placement, RNG set-up, Params, the result
+row), so the share of a worker's trial time spent outside the kernel is printed.
+Targets on the 2-core machine: cold <= 30 s (issue 16), warm <= 3 s (issue 15), dask >=
+80% of local, worker time outside the kernel <= 15 %.
 """
 
 from __future__ import annotations
@@ -50,20 +58,91 @@ def cold(results: Path, seeds: int, *extra: str) -> tuple[float, int, float]:
     return seconds, len(trials), outside
 
 
+def inside(seeds: int) -> str:
+    """Per trial of the sweep's first ``seeds`` seeds, run here: run_steps vs trial_row."""
+    from hydra import compose, initialize_config_dir
+
+    import shepherding.kernel as kernel
+    from pipeline.config import CONF_DIR, trial_specs
+    from pipeline.trial_rows import trial_rows
+
+    algos, Ms = (a.split("=")[1].split(",") for a in SWEEP[1:])
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        specs = [
+            spec
+            for algo in algos
+            for M in Ms
+            for spec in trial_specs(
+                compose("config", overrides=[f"algo={algo}", f"M={M}", f"n_seeds={seeds}"])
+            )
+        ]
+    run_steps, spent = kernel.run_steps, [0.0]
+
+    def timed(*args):
+        start = time.process_time()
+        try:
+            return run_steps(*args)
+        finally:
+            spent[0] += time.process_time() - start
+
+    trial_rows(specs[:4])  # the kernel loaded and its first calls made
+    kernel.run_steps, spent[0] = timed, 0.0
+    try:
+        start = time.process_time()
+        trial_rows(specs)
+        whole = time.process_time() - start
+    finally:
+        kernel.run_steps = run_steps
+    outside = 1 - spent[0] / whole
+    return (
+        f"inside a worker ({len(specs)} trials run in this process, CPU time): "
+        f"{whole:.2f} s in trial_row, {spent[0]:.2f} s of it in the kernel's run_steps; "
+        f"{outside:.1%} outside the kernel, {(whole - spent[0]) / len(specs) * 1e6:.0f} us a "
+        f"trial (target <= 15%: {'met' if outside <= 0.15 else 'MISSED'})"
+    )
+
+
+def warm_only(results: Path, seeds: int, before: Path | None) -> None:
+    """Warm reruns into ``results`` (which holds the sweep), alternating with the code in
+    ``before`` when given; the best of three of each."""
+    sweep = [*SWEEP, f"n_seeds={seeds}"]
+    codes = {"now": None, **({f"before ({before})": before.resolve()} if before else {})}
+    best = {
+        name: min(run(results, *sweep, code=code) for _ in range(3)) for name, code in codes.items()
+    }
+    for name, seconds in best.items():
+        print(
+            f"warm {name}: {seconds:.2f} s (best of 3; target <= 3 s: "
+            f"{'met' if seconds <= 3 else 'MISSED'})"
+        )
+    if before:
+        print(f"warm now / before = {best['now'] / best[f'before ({before})']:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--executor", choices=["local", "dask"], default="local")
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--before", type=Path, help="also time the code in this checkout")
+    parser.add_argument("--inside", type=int, metavar="SEEDS", help="time a worker's trials")
+    parser.add_argument(
+        "--warm", type=Path, metavar="RESULTS", help="only warm reruns into this stored sweep"
+    )
     args = parser.parse_args()
+    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
+    if args.warm:
+        warm_only(args.warm, args.seeds, args.before)
+        print(f"load average at end: {os.getloadavg()[0]:.1f}")
+        return
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         run(tmp / "warmup", "algo=fat_occ", "M=2", "n_seeds=1")  # numba cache warm
         seconds, trials, outside = cold(tmp / "local", args.seeds)
         print(
             f"local cold: {trials} trials in {seconds:.1f} s = {trials / seconds:.1f} "
-            f"trials/s; {outside:.1%} of worker time outside the kernel "
-            f"(target <= 180 s: {'met' if seconds <= 180 else 'MISSED'})"
+            f"trials/s; {outside:.1%} of the workers' time outside the trials (dispatch, "
+            "idle between jobs) "
+            f"(target <= 30 s: {'met' if seconds <= 30 else 'MISSED'})"
         )
         warm = run(tmp / "local", *SWEEP, f"n_seeds={args.seeds}")
         print(
@@ -80,6 +159,8 @@ def main() -> None:
                 f"{'met' if seconds <= old_cold else 'MISSED'}), warm now / before = "
                 f"{warm / old_warm:.2f}"
             )
+        if args.inside:
+            print(inside(args.inside), flush=True)
         if args.executor == "dask":
             dask_s, dask_n, dask_out = cold(tmp / "dask", args.seeds, "executor=dask")
             ratio = (dask_n / dask_s) / (trials / seconds)
@@ -89,6 +170,7 @@ def main() -> None:
                 f"the kernel; {ratio:.0%} of local "
                 f"(target >= 80%: {'met' if ratio >= 0.8 else 'MISSED'})"
             )
+    print(f"load average at end: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
