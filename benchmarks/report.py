@@ -32,8 +32,9 @@ SWEEP = ["-m", "algo=proposed,fat,fat_occ,ots", "M=1,3,5,10", "n_seeds=100"]
 TARGET_S, LARGE_TARGET_S, LARGE_TARGET_GB = 10.0, 30.0, 4.0
 
 
-def timed(command: list[str], code: Path | None = None) -> tuple[float, float]:
-    """(wall seconds, peak RSS GB) of ``command``, run with the code in ``code`` if given."""
+def timed(command: list[str], code: Path | None = None) -> tuple[float, float, float]:
+    """(wall seconds, peak RSS GB, CPU seconds) of ``command``, run with the code in
+    ``code`` if given (CPU time says more than wall time on a loaded machine)."""
     env = {**os.environ, "PYTHONPATH": str(code)} if code else None
     start = time.perf_counter()
     proc = subprocess.Popen(
@@ -43,7 +44,7 @@ def timed(command: list[str], code: Path | None = None) -> tuple[float, float]:
     _, status, usage = os.wait4(proc.pid, 0)
     if os.waitstatus_to_exitcode(status) != 0:
         sys.exit(f"{' '.join(command)} failed:\n{err}")
-    return time.perf_counter() - start, usage.ru_maxrss / 2**20
+    return time.perf_counter() - start, usage.ru_maxrss / 2**20, usage.ru_utime + usage.ru_stime
 
 
 def sweep_report(results_arg: Path | None) -> None:
@@ -86,7 +87,7 @@ def large_report(store: Path, trials: int, before: Path | None) -> None:
     out = store.parent / f"{store.name}-report"
     report = [sys.executable, "-m", "pipeline.report", f"results_dir={store}"]
     if not (out / "animations").is_dir():
-        seconds, _ = timed([*report, f"out_dir={out}"])
+        seconds, _, _ = timed([*report, f"out_dir={out}"])
         print(f"first build (draws the animations): {seconds:.1f} s")
     rows = {"now": timed([*report, f"out_dir={out}"])}
     if before:
@@ -95,14 +96,15 @@ def large_report(store: Path, trials: int, before: Path | None) -> None:
         old.mkdir()
         shutil.copytree(out / "animations", old / "animations")
         rows[f"before ({before})"] = timed([*report, f"out_dir={old}"], code=before.resolve())
-    for name, (seconds, gb) in rows.items():
+    for name, (seconds, gb, cpu) in rows.items():
         print(
-            f"report {name}, animations found: {seconds:.1f} s "
+            f"report {name}, animations found: {seconds:.1f} s, {cpu:.1f} s CPU "
             f"({'met' if seconds <= LARGE_TARGET_S else 'MISSED'}: <= {LARGE_TARGET_S:g}), "
             f"{gb:.2f} GB ({'met' if gb <= LARGE_TARGET_GB else 'MISSED'}: <= {LARGE_TARGET_GB:g})"
         )
     if before:
-        print(f"now / before = {rows['now'][0] / rows[f'before ({before})'][0]:.2f}")
+        then = rows[f"before ({before})"]
+        print(f"now / before = {rows['now'][0] / then[0]:.2f} (CPU {rows['now'][2] / then[2]:.2f})")
 
 
 def main() -> None:
