@@ -94,8 +94,12 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     its interval, the median time to success, and the achieved half-widths: of the
     success interval, and of the RMST interval relative to RMST."""
     keys = cell_columns(trials)
+    measured = list(dict.fromkeys([*(m.name for m in summarised()), "success", "steps"]))
+    measured.append("max_steps")
+    used = dict.fromkeys([*keys, "seed", "trial_key", *measured])
     rows = []
-    for values, cell in canonical(trials).groupby(keys, sort=False):
+    cells = canonical(trials[list(used)]).groupby(keys, sort=False)
+    for values, cell in cells[measured]:
         label = _label("summary", keys, values)
         summaries = {**_rates(cell), **_over_successes(cell, label)}
         success_ci = summaries["success"][-2:]
