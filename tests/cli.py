@@ -36,6 +36,19 @@ def run_cli(results: Path, *args: str, check: bool = True) -> subprocess.Complet
     return proc
 
 
+def run_report(results: Path, out: Path, check: bool = True) -> subprocess.CompletedProcess:
+    """``python -m pipeline.report`` of ``results`` into ``out``; with ``check``, it must exit 0."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline.report", f"results_dir={results}", f"out_dir={out}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
 def table(results: Path) -> pd.DataFrame:
     df, damaged = store.read_trials(results)
     assert damaged == []

@@ -18,7 +18,7 @@ from pipeline.report import figures
 from pipeline.trial_rows import TrialSpec, trial_row
 from shepherding import Params, SimulationResult, results
 from shepherding.results import METRICS, Metric, summarised
-from tests.cli import ran_counts, run_cli
+from tests.cli import ran_counts, run_cli, run_report
 
 
 def test_every_metric_is_a_result_field_and_a_stored_column():
@@ -119,13 +119,7 @@ def test_a_new_metric_row_reaches_the_store_summary_tables_and_fig2(tmp_path, mo
     assert old["mean_speed"].isna().all()  # read blank, not as damaged
     assert (added["mean_speed"] == added["path_length"] / added["steps"]).all()
 
-    report = subprocess.run(
-        [sys.executable, "-m", "pipeline.report", f"results_dir={results_dir}", f"out_dir={out}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert report.returncode == 0, report.stderr
+    run_report(results_dir, out)
     summary = pd.read_csv(out / "summary.csv")
     columns = list(summary.columns)
     at = columns.index("rmst") - 3  # the last metric's columns, before the censored ones

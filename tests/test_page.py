@@ -4,8 +4,6 @@ headless Chromium from disk as a reader would."""
 from __future__ import annotations
 
 import io
-import subprocess
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import urlparse
@@ -18,7 +16,7 @@ from PIL import Image
 from pipeline import store
 from pipeline.report.gallery import FOLDER
 from tests.browser import load
-from tests.cli import run_cli
+from tests.cli import run_cli, run_report
 
 
 class Links(HTMLParser):
@@ -38,17 +36,6 @@ class Links(HTMLParser):
         self.text.append(data)
 
 
-def report(results: Path, out: Path) -> subprocess.CompletedProcess:
-    proc = subprocess.run(
-        [sys.executable, "-m", "pipeline.report", f"results_dir={results}", f"out_dir={out}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stderr
-    return proc
-
-
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     """Two algorithms at M = 5 on one placement, short enough that some trials fail:
@@ -59,7 +46,7 @@ def built(tmp_path_factory):
         results, "-m", "algo=proposed,fat", "M=5", "pattern=bottom_left", "n_seeds=3",
         "world.max_steps=240",
     )  # fmt: skip
-    return results, out, report(results, out)
+    return results, out, run_report(results, out)
 
 
 def parsed(out: Path) -> Links:
@@ -141,7 +128,7 @@ def test_summary_tables_on_the_page_hold_every_cell(built):
 def test_rebuild_draws_no_animation_again(built):
     results, out, first = built
     gifs = {p: p.stat().st_mtime_ns for p in (out / FOLDER).glob("*.gif")}
-    again = report(results, out)
+    again = run_report(results, out)
     assert f"animations: {len(gifs)} shown, 0 drawn, {len(gifs)} from the cache" in again.stderr
     assert f"{len(gifs)} drawn, 0 from the cache" in first.stderr
     assert {p: p.stat().st_mtime_ns for p in (out / FOLDER).glob("*.gif")} == gifs

@@ -6,8 +6,6 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -33,7 +31,7 @@ from pipeline.sensitivity import (
 from pipeline.trial_rows import param_columns
 from shepherding import MODEL_VERSION, Params
 from shepherding.results import METRICS
-from tests.cli import ran_counts, run_cli
+from tests.cli import ran_counts, run_cli, run_report
 
 # Ishigami (a = 7, b = 0.1) on x in [-pi, pi]^3: S1 and ST worked out analytically
 # (Saltelli et al. 2008, sec. 4.7; SALib's own test values).
@@ -101,18 +99,6 @@ def synthetic_row(spec, path_length: float, steps: int, success: bool) -> dict:
         "created_at": datetime.datetime.now(datetime.UTC),
         "wall_time_s": 0.0,
     }
-
-
-def run_report(results, out, check=True) -> subprocess.CompletedProcess:
-    proc = subprocess.run(
-        [sys.executable, "-m", "pipeline.report", f"results_dir={results}", f"out_dir={out}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    if check:
-        assert proc.returncode == 0, proc.stderr
-    return proc
 
 
 def test_ishigami_indices_through_design_store_and_report(tmp_path):
