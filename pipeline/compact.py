@@ -7,8 +7,8 @@ A compaction, under the folder's lock (``.lock``, so overlapping runs take turns
    that are provably abandoned (their writer's pid is gone on this host, or they are
    older than an hour) and key indexes whose file is gone;
 2. reads its inputs in full (page checksums verified): every segment and old-layout
-   file, and the compacted files at most 4x the size of what joins them (so files grow
-   geometrically and a row is rewritten O(log n) times); a damaged input is moved to
+   file, and the compacted files that :func:`carried` takes along (so a folder holds
+   O(log n) files and a row is rewritten O(log n) times); a damaged input is moved to
    ``<results_dir>/damaged/``, a misplaced or foreign file is left where it is;
 3. writes the merged rows, one per trial key, as finished temporaries (fsynced), then
    a journal ``.compact-*.json`` naming them and the inputs, renames them into place,
@@ -200,15 +200,21 @@ def _merge(results_dir, folder: Path) -> Compaction:
     if not small:
         return done
     names = store.FILE_SCHEMA.names
-    tables, merged, damaged, done.misplaced = store.read_files(results_dir, small, names)
+    tables, merged, unread = [], [], []
+    for path, kind in small:  # this process's own segments come from memory
+        table = store.WRITTEN.table(path)
+        if table is None:
+            unread.append((path, kind))
+        else:
+            tables.append(table)
+            merged.append(path)
+    more, read, damaged, done.misplaced = store.read_files(results_dir, unread, names)
+    tables, merged = tables + more, merged + read
     joining = sum(t.num_rows for t in tables)
-    for rows, path in sorted(_sizes(files)):
-        if rows >= store.MAX_FILE_ROWS or rows > store.TIER_RATIO * joining:
-            break
+    for path in carried(_sizes(files), joining):
         more, read, bad, elsewhere = store.read_files(results_dir, [(path, "compacted")], names)
         tables, merged, damaged = tables + more, merged + read, damaged + bad
         done.misplaced += elsewhere
-        joining += rows
     done.moved += [(p, move_aside(results_dir, p)) for p in damaged]
     if not {p for p, _ in small} & set(merged):
         return done
@@ -232,6 +238,7 @@ def _merge(results_dir, folder: Path) -> Compaction:
     store.fsync(folder)  # the merged rows are on the disk before any input is deleted
     for path in merged:
         path.unlink(missing_ok=True)
+        store.WRITTEN.forget(path)
         _unlink_index(path)
     journal.unlink()
     for (_, final), keys in zip(outputs, chunks, strict=True):
@@ -258,6 +265,25 @@ def index_unindexed(results_dir, folder: Path) -> int:
             if read and store.index_file(results_dir, path, tables[0]["trial_key"].to_pylist()):
                 built += 1
     return built
+
+
+def carried(sizes: list[tuple[int, Path]], joining: int) -> list[Path]:
+    """The compacted files (``sizes``: (rows, path)) that a merge of ``joining`` new rows
+    takes along, like a carry in base :data:`store.TIER_FANIN` = K: the files of the new
+    rows' size (fewer than K times its rows) once there are K - 1 of them, then, with
+    those merged in, the files of the next size, and so on. A folder so holds at most
+    K - 1 files of each size, O(log n) in all, and a trial is rewritten once per size,
+    O(log n) times. Files that a footer says are empty (damaged: 0 rows) always go
+    along, to be found damaged and moved aside; full ones (MAX_FILE_ROWS) never."""
+    taken = [path for rows, path in sizes if rows == 0]
+    rest = [(rows, path) for rows, path in sizes if 0 < rows < store.MAX_FILE_ROWS]
+    while True:
+        size = [(rows, path) for rows, path in rest if rows < store.TIER_FANIN * joining]
+        if not size or len(size) < store.TIER_FANIN - 1:
+            return taken
+        taken += [path for _, path in size]
+        joining += sum(rows for rows, _ in size)
+        rest = [item for item in rest if item not in size]
 
 
 def _sizes(files: list[tuple[Path, str]]) -> list[tuple[int, Path]]:

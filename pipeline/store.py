@@ -82,8 +82,13 @@ TEMP_MAX_AGE_S = 3600.0  # a temporary this old is abandoned whoever wrote it
 JOURNAL_PREFIX, LOCK_NAME = ".compact-", ".lock"
 PARTITION_META = b"shepherding.partition"
 ROW_GROUP_ROWS = 131_072
+# Dictionary-encoded columns: the text ones with few values. The others are written
+# plain (a trial key never repeats; zstd packs repeated numbers as well), which is as
+# small and quicker: 800 rows in 2.5 ms instead of 3.6 with zstd.
+DICTIONARY_COLUMNS = [f.name for f in FILE_SCHEMA if f.type == pa.string()]
+DICTIONARY_COLUMNS.remove("trial_key")
 MAX_FILE_ROWS = 1_048_576  # a compacted file never grows beyond this; later ones start beside it
-TIER_RATIO = 4  # a compacted file is merged again while it is at most 4x what joins it
+TIER_FANIN = 4  # compacted files of one size merge once there are this many (compact.carried)
 HOST = socket.gethostname()
 
 
@@ -154,7 +159,10 @@ def write_group(
     folder = partition_dir(results_dir, *where)
     table = pa.Table.from_pylist(rows, FILE_SCHEMA)  # the schema's columns only
     temp = write_temp(table, folder, partition_meta(*where), sync=sync)
-    return publish(temp, folder / new_name(prefix), sync)
+    path = publish(temp, folder / new_name(prefix), sync)
+    if prefix == SEGMENT_PREFIX:
+        WRITTEN.remember(path, table)
+    return path
 
 
 def write_trial(results_dir, row: dict) -> Path:
@@ -194,6 +202,7 @@ def write_temp(
             temp,
             compression=compression,
             row_group_size=ROW_GROUP_ROWS,
+            use_dictionary=DICTIONARY_COLUMNS,
             write_page_checksum=True,
         )
         if sync:
@@ -224,6 +233,54 @@ def publish(temp: Path, final: Path, sync: bool = False) -> Path:
     if sync:
         fsync(final.parent)
     return final
+
+
+class WrittenSegments:
+    """The rows of the segments this process wrote, by path, so that its own compactions
+    take them from memory instead of decoding each file again (about 1 ms a segment:
+    most of a job's compaction). A segment is taken from here only while its file is
+    still the one written (same inode, size and mtime); any other file, or one changed
+    since, is read from disk with its page checksums. At most ``max_rows`` rows are
+    kept, the oldest forgotten first."""
+
+    def __init__(self, max_rows: int = 262_144):
+        self.max_rows, self.rows = max_rows, 0
+        self._tables: dict[Path, tuple[tuple, pa.Table]] = {}
+        self._lock = threading.Lock()
+
+    def remember(self, path: Path, table: pa.Table) -> None:
+        identity = _identity(path)
+        with self._lock:
+            self._tables[path] = (identity, table)
+            self.rows += table.num_rows
+            while self.rows > self.max_rows:
+                _, oldest = self._tables.pop(next(iter(self._tables)))
+                self.rows -= oldest.num_rows
+
+    def table(self, path: Path) -> pa.Table | None:
+        """The rows written to ``path``, or None if they are not known here or the file
+        is no longer the one written."""
+        with self._lock:
+            identity, table = self._tables.get(path, (None, None))
+        if table is None or _identity(path) != identity:
+            return None
+        return table
+
+    def forget(self, path: Path) -> None:
+        with self._lock:
+            _, table = self._tables.pop(path, (None, None))
+            self.rows -= 0 if table is None else table.num_rows
+
+
+def _identity(path: Path) -> tuple | None:
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return None
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
+
+
+WRITTEN = WrittenSegments()
 
 
 class SegmentWriter:
@@ -465,7 +522,8 @@ def read_file(results_dir, path: Path, kind: str, columns: list[str]) -> pa.Tabl
         current = schema.remove_metadata().equals(FILE_SCHEMA)  # as written today: quick
         if not current and upgrade(schema.empty_table()).schema.remove_metadata() != FILE_SCHEMA:
             raise ValueError("not this store's schema")
-        missing = [c for c in columns if c not in schema.names]
+        names = set(schema.names)
+        missing = [c for c in columns if c not in names]
         table = parquet.read([c for c in columns if c not in missing], use_threads=False)
     if not current:
         table = upgrade(table, pa.schema([FILE_SCHEMA.field(c) for c in columns]))

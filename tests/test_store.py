@@ -7,6 +7,7 @@ from __future__ import annotations
 import datetime
 import os
 import time
+from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
@@ -203,9 +204,27 @@ def test_compaction_sorts_by_seed_and_grows_files_geometrically(tmp_path, rows):
     store.write_rows(tmp_path, big, prefix=store.COMPACTED_PREFIX)  # a large compacted file
     compact.compact_partition(tmp_path, folder)  # nothing new: nothing rewritten
     assert len(list(folder.glob("*.parquet"))) == 2
-    store.write_rows(tmp_path, [{**rows[0], "seed": 7, "trial_key": "f" * 24}])
-    compact.compact_partition(tmp_path, folder)  # 1 new row joins the 3-row file, not the 100
-    assert sorted(pq.ParquetFile(p).metadata.num_rows for p in folder.glob("*.parquet")) == [4, 100]
+    sizes = []
+    for seed in (7, 8, 9):  # one new row at a time
+        store.write_rows(tmp_path, [{**rows[0], "seed": seed, "trial_key": f"{seed:024x}"}])
+        compact.compact_partition(tmp_path, folder)
+        sizes.append(sorted(pq.ParquetFile(p).metadata.num_rows for p in folder.glob("*.parquet")))
+    # the 3-row file is carried along only once K - 1 = 3 files are of its size; never the 100
+    assert sizes == [[1, 3, 100], [1, 1, 3, 100], [6, 100]]
+
+
+def test_compaction_carries_files_like_a_counter_in_base_4():
+    a, b, c, d, e = (Path(f"part-{x}.parquet") for x in "abcde")
+    assert store.TIER_FANIN == 4
+    assert compact.carried([], 10) == []
+    assert compact.carried([(10, a), (30, b)], 10) == []  # two of its size: not yet
+    assert compact.carried([(10, a), (30, b), (39, c)], 10) == [a, b, c]
+    assert compact.carried([(10, a), (30, b), (40, c)], 10) == []  # 40 is the next size
+    # 10 + 10 + 10 + 10 = 40 rows, then on to the next size (40 to 159 rows) if 3 are there
+    sizes = [(10, a), (10, b), (10, c), (40, d), (150, e)]
+    assert compact.carried([*sizes, (160, Path("f"))], 10) == [a, b, c]
+    assert compact.carried([*sizes, (159, Path("g"))], 10) == [a, b, c, d, e, Path("g")]
+    assert compact.carried([(0, a), (store.MAX_FILE_ROWS, b)], 10 * store.MAX_FILE_ROWS) == [a]
 
 
 def test_abandoned_temporaries_are_only_those_of_dead_writers(tmp_path):
