@@ -101,6 +101,7 @@ def write_store(results: Path, trials: int) -> tuple[dict, dict]:
     (:func:`pipeline.compact.compact_deferred`). ({phase: seconds}, {folder: its keys})."""
     rng = np.random.default_rng(0)
     seconds = dict.fromkeys(["lookup", "writing", "compacting"], 0.0)
+    rewritten = 0  # rows the compactions wrote
     jobs = {}
     n_jobs = max(1, trials // (SEEDS * len(PATTERNS)))
     for job in range(n_jobs):
@@ -118,7 +119,7 @@ def write_store(results: Path, trials: int) -> tuple[dict, dict]:
         start = time.perf_counter()
         for folder, scan in scans.items():
             if compact.due(scan, writer.segments.get(folder, 0)):
-                compact.compact_partition(results, folder)
+                rewritten += compact.compact_partition(results, folder).rows
             else:
                 compact.defer(results, folder)
         seconds["compacting"] += time.perf_counter() - start
@@ -127,8 +128,9 @@ def write_store(results: Path, trials: int) -> tuple[dict, dict]:
             jobs.setdefault(folder, []).append(row["trial_key"])
     seconds["jobs"] = n_jobs
     start = time.perf_counter()
-    compact.compact_deferred()
+    rewritten += compact.compact_deferred().rows
     seconds["sweep end"] = time.perf_counter() - start
+    seconds["rewritten"] = rewritten
     return seconds, jobs
 
 
@@ -231,6 +233,7 @@ def measure(trials: int, root: Path, skip: list[str]) -> dict:
     figures["job compaction ms"] = seconds["compacting"] / seconds["jobs"] * 1e3
     figures["job lookup before ms"] = seconds["lookup"] / seconds["jobs"] * 1e3
     figures["sweep end s"] = seconds["sweep end"]
+    figures["rewrites per trial"] = seconds["rewritten"] / n
     start = time.perf_counter()
     found = sum(len(store.stored_keys(results, f, k)[0]) for f, k in keys.items())
     figures["lookup all s"] = time.perf_counter() - start
@@ -342,7 +345,8 @@ def print_row(f: dict, first: dict) -> None:
         + verdict(f["driver trials/s"], TARGETS["write trials/s"], most=False)
         + f" ({f['job compaction ms']:.1f} ms a job); the sweep's end compacting what the "
         f"jobs left loose {f['sweep end s']:.1f} s; a job's lookup before writing "
-        f"{f['job lookup before ms']:.1f} ms",
+        f"{f['job lookup before ms']:.1f} ms; compaction wrote each trial "
+        f"{f['rewrites per trial']:.2f} times",
         f"lookup of all stored keys: {f['lookup all s']:.2f} s "
         + verdict(f["lookup all s"], TARGETS["lookup all s"]),
         f"one job's lookup (300 keys, 3 folders; least of 5): {f['job lookup ms']:.1f} ms, "

@@ -52,6 +52,7 @@ class Compaction:
     moved: list[tuple[Path, Path]] = field(default_factory=list)  # damaged: (from, to)
     misplaced: list[Path] = field(default_factory=list)
     foreign: list[Path] = field(default_factory=list)
+    refused: list[str] = field(default_factory=list)  # folders the store would not compact
 
     def add(self, other: Compaction) -> None:
         self.merged += other.merged
@@ -60,13 +61,15 @@ class Compaction:
         self.moved += other.moved
         self.misplaced += other.misplaced
         self.foreign += other.foreign
+        self.refused += other.refused
 
     def lines(self) -> list[str]:
-        """One line per file left out of the merge."""
+        """One line per file left out of the merge, and per folder not compacted."""
         return (
             [f"damaged trial file {a}: moved to {b}" for a, b in self.moved]
             + [f"misplaced trial file {p}: another folder's; left as it is" for p in self.misplaced]
             + [f"{p}: not a trial file of this store; left as it is" for p in self.foreign]
+            + self.refused
         )
 
 
@@ -116,21 +119,21 @@ def defer(results_dir, folder: Path) -> None:
     _deferred[Path(folder)] = Path(results_dir)
 
 
-def compact_deferred() -> list[str]:
-    """Compact the folders this process deferred (the end of a sweep); one line per file
-    left out, and one if the store refused: the trials stay in their segments, which the
-    next run or ``python -m pipeline.compact`` merges."""
-    lines = []
+def compact_deferred() -> Compaction:
+    """Compact the folders this process deferred (the end of a sweep). A folder the store
+    refuses is named in ``refused``: its trials stay in their segments, which the next
+    run or ``python -m pipeline.compact`` merges."""
+    done = Compaction()
     while _deferred:
         folder, results_dir = _deferred.popitem()
         try:
-            lines += compact_partition(results_dir, folder).lines()
+            done.add(compact_partition(results_dir, folder))
         except OSError as err:
-            lines.append(
+            done.refused.append(
                 f"could not compact {folder}: {err.strerror or err}; its trials are "
                 "stored in segments, merged by the next run or python -m pipeline.compact"
             )
-    return lines
+    return done
 
 
 def compact_store(results_dir, progress: bool = False) -> Compaction:

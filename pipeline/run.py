@@ -238,7 +238,7 @@ def main() -> None:
             os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))
             _compose_each_job_once()
             _hydra_job()
-            for line in compact.compact_deferred():  # the folders the jobs left loose
+            for line in compact.compact_deferred().lines():  # the folders the jobs left loose
                 print(line, file=sys.stderr)
         except ValueError as err:  # preflight's, or Hydra's own refusal of its arguments
             sys.exit(f"error: {err}")
