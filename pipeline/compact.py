@@ -213,8 +213,10 @@ def _merge(results_dir, folder: Path) -> Compaction:
             merged.append(path)
     more, read, damaged, done.misplaced = store.read_files(results_dir, unread, names)
     tables, merged = tables + more, merged + read
-    joining = sum(t.num_rows for t in tables)
-    for path in carried(_sizes(files), joining):
+    sizes = _sizes(files)
+    along = carried(sizes, sum(t.num_rows for t in tables))
+    along += _holding(results_dir, folder, [p for _, p in sizes if p not in along], tables)
+    for path in along:
         more, read, bad, elsewhere = store.read_files(results_dir, [(path, "compacted")], names)
         tables, merged, damaged = tables + more, merged + read, damaged + bad
         done.misplaced += elsewhere
@@ -287,6 +289,21 @@ def carried(sizes: list[tuple[int, Path]], joining: int) -> list[Path]:
         taken += [path for _, path in size]
         joining += sum(rows for rows, _ in size)
         rest = [item for item in rest if item not in size]
+
+
+def _holding(results_dir, folder: Path, paths: list[Path], tables: list[pa.Table]) -> list[Path]:
+    """Those compacted ``paths`` that hold a trial key of ``tables`` (asked through their
+    key index; one without a valid index counts as holding), so that the merge takes
+    them along and the folder keeps one row per trial key (overlapping sweeps may both
+    have stored a trial)."""
+    wanted = key_index.codes(pa.concat_tables(tables)["trial_key"].to_pylist())
+    where = store.partition_name(**store.partition_of(results_dir, folder))
+    holding = []
+    for path in paths:
+        hit = None if wanted is None else key_index.lookup(path, where, wanted)
+        if hit is None or hit.any():
+            holding.append(path)
+    return holding
 
 
 def _sizes(files: list[tuple[Path, str]]) -> list[tuple[int, Path]]:

@@ -241,9 +241,9 @@ class WrittenSegments:
     most of a job's compaction). A segment is taken from here only while its file is
     still the one written (same inode, size and mtime); any other file, or one changed
     since, is read from disk with its page checksums. At most ``max_rows`` rows are
-    kept, the oldest forgotten first."""
+    kept (about 440 bytes each), the oldest forgotten first."""
 
-    def __init__(self, max_rows: int = 262_144):
+    def __init__(self, max_rows: int = 65_536):
         self.max_rows, self.rows = max_rows, 0
         self._tables: dict[Path, tuple[tuple, pa.Table]] = {}
         self._lock = threading.Lock()

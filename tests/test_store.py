@@ -206,11 +206,15 @@ def test_compaction_sorts_by_seed_and_grows_files_geometrically(tmp_path, rows):
     assert len(list(folder.glob("*.parquet"))) == 2
     sizes = []
     for seed in (7, 8, 9):  # one new row at a time
-        store.write_rows(tmp_path, [{**rows[0], "seed": seed, "trial_key": f"{seed:024x}"}])
+        store.write_rows(tmp_path, [{**rows[0], "seed": seed, "trial_key": f"{seed:024x}"[::-1]}])
         compact.compact_partition(tmp_path, folder)
         sizes.append(sorted(pq.ParquetFile(p).metadata.num_rows for p in folder.glob("*.parquet")))
     # the 3-row file is carried along only once K - 1 = 3 files are of its size; never the 100
     assert sizes == [[1, 3, 100], [1, 1, 3, 100], [6, 100]]
+    store.write_rows(tmp_path, [{**big[50], "wall_time_s": 9.0}])  # a trial stored again
+    compact.compact_partition(tmp_path, folder)  # takes the file holding it along
+    assert sorted(pq.ParquetFile(p).metadata.num_rows for p in folder.glob("*.parquet")) == [6, 100]
+    assert pq.read_table(folder).to_pandas()["trial_key"].is_unique
 
 
 def test_compaction_carries_files_like_a_counter_in_base_4():
