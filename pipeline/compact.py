@@ -296,6 +296,8 @@ def _holding(results_dir, folder: Path, paths: list[Path], tables: list[pa.Table
     key index; one without a valid index counts as holding), so that the merge takes
     them along and the folder keeps one row per trial key (overlapping sweeps may both
     have stored a trial)."""
+    if not tables:
+        return []
     wanted = key_index.codes(pa.concat_tables(tables)["trial_key"].to_pylist())
     where = store.partition_name(**store.partition_of(results_dir, folder))
     holding = []
