@@ -11,7 +11,9 @@ its keys, its rows arrive in batches of 16 through its own
 compacted at the end, as the end of a sweep does. Then: writer throughput with fsync of
 every segment (durability), and a job's lookup in one folder grown to each size. Keys
 are the real ones, so verify's recomputation of every key is part of its figure. Times
-are wall seconds on this machine; memory is the peak RSS of the child process. DuckDB
+are wall seconds on this machine; memory is the peak RSS of the child process. The
+report is timed as a rebuild: the first build of each store (which also draws its
+trajectory animations, found by later builds) is run untimed before it. DuckDB
 and Polars are optional (``pip install duckdb polars``); without them their lines say
 so. ``--skip report`` (or verify, pandas, duckdb, polars) leaves a figure out.
 """
@@ -251,7 +253,7 @@ def measure(trials: int, root: Path, skip: list[str]) -> dict:
         "verify": f"from pipeline.verify import main; main(['results_dir={results}'])",
         "report": (
             "import sys; from pipeline.report.cli import main; "
-            f"sys.exit(main(['results_dir={results}', 'out_dir={root / 'report'}']))"
+            f"sys.exit(main(['results_dir={results}', 'out_dir={root / f'report-{trials}'}']))"
         ),
         "pandas": f"{CLOCK}import pandas as pd; n = len(pd.read_parquet('{tree}')){TOLD}",
         "duckdb": (
@@ -267,6 +269,9 @@ def measure(trials: int, root: Path, skip: list[str]) -> dict:
             figures[f"{name} s"] = figures[f"{name} GB"] = float("nan")
             figures[f"{name} out"] = "skipped"
             continue
+        if name == "report":  # a first build also draws the store's trajectory animations
+            seconds, _, _ = timed_child(code)
+            print(f"  (report: a first build, drawing its animations, {seconds:.1f} s)")
         seconds, peak, out = timed_child(code)
         figures[f"{name} s"], figures[f"{name} GB"], figures[f"{name} out"] = seconds, peak, out
         print(f"  ({name}: {seconds:.1f} s, {peak:.2f} GB, {out[:60]})", flush=True)
