@@ -203,16 +203,7 @@ def _merge(results_dir, folder: Path) -> Compaction:
     if not small:
         return done
     names = store.FILE_SCHEMA.names
-    tables, merged, unread = [], [], []
-    for path, kind in small:  # this process's own segments come from memory
-        table = store.WRITTEN.table(path)
-        if table is None:
-            unread.append((path, kind))
-        else:
-            tables.append(table)
-            merged.append(path)
-    more, read, damaged, done.misplaced = store.read_files(results_dir, unread, names)
-    tables, merged = tables + more, merged + read
+    tables, merged, damaged, done.misplaced = _read_new(results_dir, small)
     sizes = _sizes(files)
     along = carried(sizes, sum(t.num_rows for t in tables))
     along += _holding(results_dir, folder, [p for _, p in sizes if p not in along], tables)
@@ -250,6 +241,21 @@ def _merge(results_dir, folder: Path) -> Compaction:
         store.index_file(results_dir, folder / final, keys)
     done.merged, done.written, done.rows = len(merged), len(outputs), table.num_rows
     return done
+
+
+def _read_new(results_dir, small: list[tuple[Path, str]]) -> tuple:
+    """:func:`store.read_files` of a folder's segments and old-layout files, taking the
+    segments this process wrote from memory (:data:`store.WRITTEN`)."""
+    tables, merged, unread = [], [], []
+    for path, kind in small:
+        table = store.WRITTEN.table(path)
+        if table is None:
+            unread.append((path, kind))
+        else:
+            tables.append(table)
+            merged.append(path)
+    more, read, damaged, misplaced = store.read_files(results_dir, unread, store.FILE_SCHEMA.names)
+    return tables + more, merged + read, damaged, misplaced
 
 
 def _unlink_index(path: Path) -> None:
