@@ -421,39 +421,40 @@ def _sort_key(distance, j):
     return d if d <= math.inf else math.inf  # NaN counts as +inf
 
 
-@njit(cache=True, error_model="numpy")
-def _sort_by_distance(order, distance):
+@njit(cache=True, error_model="numpy", inline="always")
+def _sort_by_distance(order, distance, keys=None):
     """Sort the permutation order [N] by (distance[j], j), a NaN counting as +inf: the
     unique order NumPy's stable argsort gives, whatever order it starts in. An
     insertion sort, about linear from the last step's order (sheep move little in a
-    step); past 8 N moves (a fresh or a shuffled start) a stable merge sort instead."""
+    step), on the keys gathered in order's order into keys [N] (scratch; a fresh one
+    if not given), so that its inner loop reads them in a row; past 8 N moves (a fresh
+    or a shuffled start) a stable merge sort instead."""
     N = order.shape[0]
-    if N == 0:
-        return
+    if keys is None:
+        keys = np.empty(N)
+    for m in range(N):
+        keys[m] = _sort_key(distance, order[m])
     moves, limit = 0, 8 * N
-    top = order[0]  # order[m - 1], the largest so far
-    top_d = _sort_key(distance, top)
     for m in range(1, N):
+        d, e = keys[m], keys[m - 1]
+        if e < d:  # in place already
+            continue
         j = order[m]
-        d = _sort_key(distance, j)
-        if top_d < d or (top_d == d and top < j):  # in place already
-            top, top_d = j, d
+        if e == d and order[m - 1] < j:
             continue
         slot = m
         while slot > 0:
-            ell = order[slot - 1]
-            e = _sort_key(distance, ell)
+            e, ell = keys[slot - 1], order[slot - 1]
             if e < d or (e == d and ell < j):
                 break
-            order[slot] = ell
+            keys[slot], order[slot] = e, ell
             slot -= 1
-        order[slot] = j
+        keys[slot], order[slot] = d, j
         moves += m - slot
         if moves > limit:
-            keys = np.empty(N)
             for i in range(N):
                 keys[i] = _sort_key(distance, i)
-            order[:] = np.argsort(keys, kind="mergesort")
+            order[:] = np.argsort(keys[:N], kind="mergesort")
             return
 
 
@@ -464,7 +465,7 @@ def _reference_gap(ax, ay, bx, by):
     return abs(math.atan2(math.sin(gap), math.cos(gap)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     """N'_k,occ of FAT-OCC (Section 4.2.3) for the shepherd at (qx, qy): sets kept[j].
 
@@ -484,7 +485,7 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     branches (which, not arithmetic, were FAT-OCC's cost).
     """
     _, _, distance, by_distance, unit_x, unit_y, kept_list, kept = work[:8]
-    _sort_by_distance(by_distance, distance)
+    _sort_by_distance(by_distance, distance, unit_x)  # unit_x: free until the offsets
     first = 0
     while first < by_distance.shape[0] and distance[by_distance[first]] == 0.0:
         first += 1
