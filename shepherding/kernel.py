@@ -476,7 +476,9 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     atan2(p_j - q_k) differs by more than theta, wrapped into [-pi, pi], from that of
     every sheep kept so far. The wrapped gap is the angle between the unit offsets, so
     for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
-    threshold (and for theta >= pi) the reference's atan2 form decides.
+    threshold (and for theta >= pi) the reference's atan2 form decides. (The unit
+    offsets, times 1 / distance, are within a few ulps of exact: ~1e-16 in a dot
+    product, far inside the guard band, so they never change a set.)
 
     Each pair's test decides alone, so a sheep's tests against the kept are first only
     counted, without a branch (a loop that vectorises): any dot above the guard band
@@ -490,10 +492,11 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     while first < by_distance.shape[0] and distance[by_distance[first]] == 0.0:
         first += 1
     order = by_distance[first : first + n_seen]
-    for m in range(n_seen):  # unit offsets in visiting order
+    for m in range(n_seen):  # unit offsets in visiting order (to an ulp: see above)
         j = order[m]
-        unit_x[m] = (sheep[j, 0] - qx) / distance[j]
-        unit_y[m] = (sheep[j, 1] - qy) / distance[j]
+        inverse = 1.0 / distance[j]
+        unit_x[m] = (sheep[j, 0] - qx) * inverse
+        unit_y[m] = (sheep[j, 1] - qy) * inverse
     cos_theta = math.cos(theta)
     by_cosine = theta < math.pi
     low, high = cos_theta - _GAP_GUARD, cos_theta + _GAP_GUARD
@@ -539,6 +542,17 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work):
             n_seen += 0.0 < distance[j] < r_shepherd
         own = (to_goal, seen, distance, by_distance[k], unit_x, unit_y, kept_list, kept)
         occlusion_visible(sheep, qx, qy, n_seen, model[THETA], own)
+        sx, sy, n = 0.0, 0.0, 0
+        for j in range(N):  # the terms below, kept ones chosen without a branch
+            d = distance[j]
+            if not (0.0 < d < r_shepherd):  # N'_k(t)
+                continue
+            scale = _psi_scale(d, r_floor)
+            keep = kept[j]
+            tx, ty = sx + (sheep[j, 0] - qx) / scale, sy + (sheep[j, 1] - qy) / scale
+            sx, sy = (tx if keep else sx), (ty if keep else sy)
+            n += keep
+        return -_mean(sx, n), -_mean(sy, n)
     sx, sy, n = 0.0, 0.0, 0
     for j in range(N):
         d = distance[j]
