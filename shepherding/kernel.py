@@ -421,7 +421,7 @@ def _sort_key(distance, j):
     return d if d <= math.inf else math.inf  # NaN counts as +inf
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _sort_by_distance(order, distance, keys=None):
     """Sort the permutation order [N] by (distance[j], j), a NaN counting as +inf: the
     unique order NumPy's stable argsort gives, whatever order it starts in. An
@@ -465,7 +465,7 @@ def _reference_gap(ax, ay, bx, by):
     return abs(math.atan2(math.sin(gap), math.cos(gap)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     """N'_k,occ of FAT-OCC (Section 4.2.3) for the shepherd at (qx, qy): sets kept[j].
 
@@ -542,17 +542,6 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work):
             n_seen += 0.0 < distance[j] < r_shepherd
         own = (to_goal, seen, distance, by_distance[k], unit_x, unit_y, kept_list, kept)
         occlusion_visible(sheep, qx, qy, n_seen, model[THETA], own)
-        sx, sy, n = 0.0, 0.0, 0
-        for j in range(N):  # the terms below, kept ones chosen without a branch
-            d = distance[j]
-            if not (0.0 < d < r_shepherd):  # N'_k(t)
-                continue
-            scale = _psi_scale(d, r_floor)
-            keep = kept[j]
-            tx, ty = sx + (sheep[j, 0] - qx) / scale, sy + (sheep[j, 1] - qy) / scale
-            sx, sy = (tx if keep else sx), (ty if keep else sy)
-            n += keep
-        return -_mean(sx, n), -_mean(sy, n)
     sx, sy, n = 0.0, 0.0, 0
     for j in range(N):
         d = distance[j]
