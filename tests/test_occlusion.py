@@ -82,7 +82,12 @@ def test_ties_in_distance_and_bearing_equal_the_reference(theta):
     for _ in range(10):
         n = int(rng.integers(2, 90))
         offsets = base[rng.integers(0, len(base), n)] * rng.choice([1.0, 1.0, 2.0, 0.5], (n, 1))
-        _assert_reference_sets(offsets.astype(float), theta, rng.permutation(n))
+        distance = np.linalg.norm(offsets, axis=-1)
+        # A stale order that is right but for its ties, reversed (the insertion sort must
+        # fix them), and a shuffled one (far from sorted: the merge sort's way).
+        ties_reversed = np.lexsort((-np.arange(n), distance))
+        for start in (ties_reversed, rng.permutation(n)):
+            _assert_reference_sets(offsets.astype(float), theta, start)
 
 
 @pytest.mark.parametrize("theta", [0.0, 0.05, 4.0])
