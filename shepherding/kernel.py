@@ -422,38 +422,39 @@ def _sort_key(distance, j):
 
 
 @njit(cache=True, error_model="numpy")
-def _sort_by_distance(order, distance):
+def _sort_by_distance(order, distance, keys=None):
     """Sort the permutation order [N] by (distance[j], j), a NaN counting as +inf: the
     unique order NumPy's stable argsort gives, whatever order it starts in. An
     insertion sort, about linear from the last step's order (sheep move little in a
-    step); past 8 N moves (a fresh or a shuffled start) a stable merge sort instead."""
+    step), on the keys gathered in order's order into keys [N] (scratch; a fresh one
+    if not given), so that its inner loop reads them in a row; past 8 N moves (a fresh
+    or a shuffled start) a stable merge sort instead."""
     N = order.shape[0]
-    if N == 0:
-        return
+    if keys is None:
+        keys = np.empty(N)
+    for m in range(N):
+        keys[m] = _sort_key(distance, order[m])
     moves, limit = 0, 8 * N
-    top = order[0]  # order[m - 1], the largest so far
-    top_d = _sort_key(distance, top)
     for m in range(1, N):
+        d, e = keys[m], keys[m - 1]
+        if e < d:  # in place already
+            continue
         j = order[m]
-        d = _sort_key(distance, j)
-        if top_d < d or (top_d == d and top < j):  # in place already
-            top, top_d = j, d
+        if e == d and order[m - 1] < j:
             continue
         slot = m
         while slot > 0:
-            ell = order[slot - 1]
-            e = _sort_key(distance, ell)
+            e, ell = keys[slot - 1], order[slot - 1]
             if e < d or (e == d and ell < j):
                 break
-            order[slot] = ell
+            keys[slot], order[slot] = e, ell
             slot -= 1
-        order[slot] = j
+        keys[slot], order[slot] = d, j
         moves += m - slot
         if moves > limit:
-            keys = np.empty(N)
             for i in range(N):
                 keys[i] = _sort_key(distance, i)
-            order[:] = np.argsort(keys, kind="mergesort")
+            order[:] = np.argsort(keys[:N], kind="mergesort")
             return
 
 
@@ -475,7 +476,9 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     atan2(p_j - q_k) differs by more than theta, wrapped into [-pi, pi], from that of
     every sheep kept so far. The wrapped gap is the angle between the unit offsets, so
     for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
-    threshold (and for theta >= pi) the reference's atan2 form decides.
+    threshold (and for theta >= pi) the reference's atan2 form decides. (The unit
+    offsets, times 1 / distance, are within a few ulps of exact: ~1e-16 in a dot
+    product, far inside the guard band, so they never change a set.)
 
     Each pair's test decides alone, so a sheep's tests against the kept are first only
     counted, without a branch (a loop that vectorises): any dot above the guard band
@@ -484,15 +487,16 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     branches (which, not arithmetic, were FAT-OCC's cost).
     """
     _, _, distance, by_distance, unit_x, unit_y, kept_list, kept = work[:8]
-    _sort_by_distance(by_distance, distance)
+    _sort_by_distance(by_distance, distance, unit_x)  # unit_x: free until the offsets
     first = 0
     while first < by_distance.shape[0] and distance[by_distance[first]] == 0.0:
         first += 1
     order = by_distance[first : first + n_seen]
-    for m in range(n_seen):  # unit offsets in visiting order
+    for m in range(n_seen):  # unit offsets in visiting order (to an ulp: see above)
         j = order[m]
-        unit_x[m] = (sheep[j, 0] - qx) / distance[j]
-        unit_y[m] = (sheep[j, 1] - qy) / distance[j]
+        inverse = 1.0 / distance[j]
+        unit_x[m] = (sheep[j, 0] - qx) * inverse
+        unit_y[m] = (sheep[j, 1] - qy) * inverse
     cos_theta = math.cos(theta)
     by_cosine = theta < math.pi
     low, high = cos_theta - _GAP_GUARD, cos_theta + _GAP_GUARD
