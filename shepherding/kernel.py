@@ -132,11 +132,11 @@ def rule_codes(algorithm) -> tuple[int, ...]:
 
 @njit(cache=True, error_model="numpy")
 def _phi(x, y):
-    """phi(x) = x / |x|, phi(0) = 0 (Section 2)."""
+    """phi(x) = x / |x|, phi(0) = 0 (Section 2). Selects, not a branch, so a loop of
+    them vectorises."""
     norm = math.sqrt(x * x + y * y)
-    if norm > 0.0:
-        return x / norm, y / norm
-    return 0.0, 0.0
+    live = norm > 0.0
+    return (x / norm if live else 0.0), (y / norm if live else 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -150,10 +150,10 @@ def _psi_scale(norm, r_floor):
 
 @njit(cache=True, error_model="numpy")
 def _mean(total, count):
-    """total / count, or 0 for an empty set (the paper's rule after Eq. 1)."""
-    if count > 0:
-        return total / count
-    return 0.0
+    """total / count, or 0 for an empty set (the paper's rule after Eq. 1), where total
+    is a sum that started at +0: empty, it is +0, and +0 / 1 is the 0 wanted. No branch,
+    so a loop of them vectorises."""
+    return total / max(count, 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -526,10 +526,10 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _keep_distance(sheep, k, qx, qy, model, occluded, work):
+def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
     """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4), of
-    shepherd k at (qx, qy); work's distance[j] = |p_j - q_k| for every j on entry."""
-    to_goal, seen, distance, _, unit_x, unit_y, kept_list, kept, by_distance = work
+    shepherd k at (qx, qy), given distance[j] = |p_j - q_k| for every j."""
+    to_goal, seen, _, _, unit_x, unit_y, kept_list, kept, by_distance = work
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     if occluded:
@@ -593,16 +593,16 @@ def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, dista
     shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point;
     distances[k] = |p_j - q_k| of this view, or distances empty: computed here."""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
-    distance = work[2]
     if distances.shape[0] > 0:
-        distance[:] = distances[k]
+        distance = distances[k]
     else:
+        distance = work[2]
         _distances_from(sheep, qx, qy, distance)
     tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0], distance)
     v1x, v1y = 0.0, 0.0
     if has_target:
         v1x, v1y = _phi(tx - qx, ty - qy)
-    v2x, v2y = _keep_distance(sheep, k, qx, qy, model, rule[OCCLUDED] != 0, work)
+    v2x, v2y = _keep_distance(sheep, k, qx, qy, model, rule[OCCLUDED] != 0, work, distance)
     gx, gy = _phi(model[GOAL_X] - qx, model[GOAL_Y] - qy)
     v3x, v3y = -gx, -gy
     v4x, v4y = _spread_out(shepherds, k, present, model)
@@ -625,9 +625,8 @@ def shepherd_moves(
     positions (:func:`sheep_shepherd_distances`, which :func:`sheep_moves` leaves in its
     work), used under exact sensing, or empty (shape [0, 0]): computed here.
     """
-    point = np.empty(2)
     if noise.shape[0] == 0:
-        point[0], point[1] = _prepare(rule, sheep, model, work[0])
+        point = _prepare(rule, sheep, model, work[0])
         for k in range(shepherds.shape[0]):
             move[k, 0], move[k, 1] = 0.0, 0.0
             if moving[k]:
@@ -640,7 +639,7 @@ def shepherd_moves(
         move[k, 0], move[k, 1] = 0.0, 0.0
         if moving[k]:
             observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-            point[0], point[1] = _prepare(rule, seen_sheep, model, work[0])
+            point = _prepare(rule, seen_sheep, model, work[0])
             move[k, 0], move[k, 1] = _shepherd_move(
                 rule, seen_sheep, seen_shepherds, k, present, point, model, work, _NO_TABLE
             )
@@ -828,10 +827,8 @@ def shepherd_moves_in_turn(
     :func:`shepherd_moves`) from the world as it stands, shepherds l < k already at
     q_l(t+1); q_k += v_k in place, v(t) into move [M, 2]. Each computes its own sheep
     distances: the sheep have moved since sheep_moves_in_turn."""
-    point = np.empty(2)
     exact = noise.shape[0] == 0
-    if exact:
-        point[0], point[1] = _prepare(rule, sheep, model, work[0])
+    point = _prepare(rule, sheep, model, work[0]) if exact else (0.0, 0.0)
     seen_sheep, seen_shepherds = views
     for k in range(shepherds.shape[0]):
         move[k, 0], move[k, 1] = 0.0, 0.0
@@ -841,7 +838,7 @@ def shepherd_moves_in_turn(
             )
         elif moving[k]:
             observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-            point[0], point[1] = _prepare(rule, seen_sheep, model, work[0])
+            point = _prepare(rule, seen_sheep, model, work[0])
             move[k, 0], move[k, 1] = _shepherd_move(
                 rule, seen_sheep, seen_shepherds, k, present, point, model, work, _NO_TABLE
             )
