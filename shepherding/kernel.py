@@ -105,8 +105,6 @@ _REACH_MARGIN = 1.0 + 1e-9
 # Occlusion tests whose cosine lies within this of cos(theta) (a bearing gap within
 # about 1e-9 / sin(theta) of theta) are decided by the reference's own atan2 formula.
 _GAP_GUARD = 1e-9
-# "No distance table": each view's distances are computed where they are needed.
-_NO_TABLE = np.empty((0, 0))
 
 
 def pack_model(params: Params) -> np.ndarray:
@@ -209,16 +207,25 @@ def sheep_work(N, M):
     )
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _flat(points):
+    """points [n, 2] (C order) as one array [2 n]: x0, y0, x1, y1, ... A loop reading
+    flat[2 j] and flat[2 j + 1] vectorises with plain loads; read as points[j, 0], whose
+    row length is a run-time value to LLVM, it gathers, at twice the cost."""
+    return points.reshape(2 * points.shape[0])
+
+
 @njit(cache=True, error_model="numpy")
 def sheep_shepherd_distances(sheep, shepherds, table):
     """table[k, j] = |p_j - q_k| [M, N]: the pairs behind both M_i (within r) and
     N'_k (within r'), computed once a step for both (|q - p| and |p - q| are the same
     bits). The loop has no branch, so its square roots vectorise."""
+    flat = _flat(sheep)
     for k in range(shepherds.shape[0]):
         qx, qy = shepherds[k, 0], shepherds[k, 1]
         row = table[k]
         for j in range(sheep.shape[0]):
-            dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+            dx, dy = flat[2 * j] - qx, flat[2 * j + 1] - qy
             row[j] = math.sqrt(dx * dx + dy * dy)
 
 
@@ -238,8 +245,9 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     N, M = sheep.shape[0], shepherds.shape[0]
     r, r_floor, sign = model[R], model[R_FLOOR], model[ALIGNMENT_SIGN]
     reach2 = r * r * _REACH_MARGIN
+    prev, head = _flat(prev_move), _flat(heading)
     for i in range(N):
-        heading[i, 0], heading[i, 1] = _phi(prev_move[i, 0], prev_move[i, 1])
+        head[2 * i], head[2 * i + 1] = _phi(prev[2 * i], prev[2 * i + 1])
         for a in range(2):
             sep[i, a] = 0.0
             ali[i, a] = 0.0
@@ -330,8 +338,9 @@ def shepherd_work(N, M=1):
 @njit(cache=True, error_model="numpy", inline="always")
 def _distances_from(sheep, qx, qy, distance):
     """distance[j] = |p_j - q| for every sheep of a view (a loop that vectorises)."""
+    flat = _flat(sheep)
     for j in range(sheep.shape[0]):
-        dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+        dx, dy = flat[2 * j] - qx, flat[2 * j + 1] - qy
         distance[j] = math.sqrt(dx * dx + dy * dy)
 
 
@@ -588,16 +597,13 @@ def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, distances):
+def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, distance):
     """v_k = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 of shepherd k from a view (sheep,
-    shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point;
-    distances[k] = |p_j - q_k| of this view, or distances empty: computed here."""
+    shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point and
+    distance[j] = |p_j - q_k| [N] of this view. (Each call site hands it one array,
+    never a variable that may hold either of two: numba's reference counting of those
+    cost about 0.15 us a step at M = 10.)"""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
-    if distances.shape[0] > 0:
-        distance = distances[k]
-    else:
-        distance = work[2]
-        _distances_from(sheep, qx, qy, distance)
     tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0], distance)
     v1x, v1y = 0.0, 0.0
     if has_target:
@@ -625,23 +631,32 @@ def shepherd_moves(
     positions (:func:`sheep_shepherd_distances`, which :func:`sheep_moves` leaves in its
     work), used under exact sensing, or empty (shape [0, 0]): computed here.
     """
-    if noise.shape[0] == 0:
+    exact = noise.shape[0] == 0
+    if exact and distances.shape[0] > 0:
         point = _prepare(rule, sheep, model, work[0])
         for k in range(shepherds.shape[0]):
             move[k, 0], move[k, 1] = 0.0, 0.0
             if moving[k]:
                 move[k, 0], move[k, 1] = _shepherd_move(
-                    rule, sheep, shepherds, k, present, point, model, work, distances
+                    rule, sheep, shepherds, k, present, point, model, work, distances[k]
                 )
         return
     seen_sheep, seen_shepherds = views
+    point = (0.0, 0.0)
+    if exact:  # and no table: every shepherd's view is the truth
+        seen_sheep[:] = sheep
+        seen_shepherds[:] = shepherds
+        point = _prepare(rule, sheep, model, work[0])
+    distance = work[2]
     for k in range(shepherds.shape[0]):
         move[k, 0], move[k, 1] = 0.0, 0.0
         if moving[k]:
-            observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-            point = _prepare(rule, seen_sheep, model, work[0])
+            if not exact:
+                observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
+                point = _prepare(rule, seen_sheep, model, work[0])
+            _distances_from(seen_sheep, seen_shepherds[k, 0], seen_shepherds[k, 1], distance)
             move[k, 0], move[k, 1] = _shepherd_move(
-                rule, seen_sheep, seen_shepherds, k, present, point, model, work, _NO_TABLE
+                rule, seen_sheep, seen_shepherds, k, present, point, model, work, distance
             )
 
 
@@ -830,17 +845,20 @@ def shepherd_moves_in_turn(
     exact = noise.shape[0] == 0
     point = _prepare(rule, sheep, model, work[0]) if exact else (0.0, 0.0)
     seen_sheep, seen_shepherds = views
+    distance = work[2]
     for k in range(shepherds.shape[0]):
         move[k, 0], move[k, 1] = 0.0, 0.0
         if moving[k] and exact:
+            _distances_from(sheep, shepherds[k, 0], shepherds[k, 1], distance)
             move[k, 0], move[k, 1] = _shepherd_move(
-                rule, sheep, shepherds, k, present, point, model, work, _NO_TABLE
+                rule, sheep, shepherds, k, present, point, model, work, distance
             )
         elif moving[k]:
             observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
             point = _prepare(rule, seen_sheep, model, work[0])
+            _distances_from(seen_sheep, seen_shepherds[k, 0], seen_shepherds[k, 1], distance)
             move[k, 0], move[k, 1] = _shepherd_move(
-                rule, seen_sheep, seen_shepherds, k, present, point, model, work, _NO_TABLE
+                rule, seen_sheep, seen_shepherds, k, present, point, model, work, distance
             )
         shepherds[k, 0] += move[k, 0]
         shepherds[k, 1] += move[k, 1]
