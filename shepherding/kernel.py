@@ -384,10 +384,7 @@ def _prepare(rule, sheep, model, to_goal):
     point (returned), else |p_j - x_g| into to_goal [N] (and (0, 0) returned)."""
     if rule[TARGET] == OTS or rule[TARGET] == OTS_BEHIND:
         return _ots_point(sheep, model, rule[TARGET] == OTS_BEHIND)
-    gx, gy = model[GOAL_X], model[GOAL_Y]
-    for j in range(sheep.shape[0]):
-        dx, dy = sheep[j, 0] - gx, sheep[j, 1] - gy
-        to_goal[j] = math.sqrt(dx * dx + dy * dy)
+    _distances_from(sheep, model[GOAL_X], model[GOAL_Y], to_goal)
     return 0.0, 0.0
 
 
@@ -762,9 +759,9 @@ def _advance(
         views,
         sheep_scratch[-1],  # the sheep-shepherd distances sheep_moves just computed
     )
-    for i in range(sheep.shape[0]):
-        sheep[i, 0] += sheep_move[i, 0]
-        sheep[i, 1] += sheep_move[i, 1]
+    position, step = _flat(sheep), _flat(sheep_move)
+    for m in range(position.shape[0]):
+        position[m] += step[m]
     for k in range(shepherds.shape[0]):
         shepherds[k, 0] += shepherd_move[k, 0]
         shepherds[k, 1] += shepherd_move[k, 1]
@@ -914,11 +911,10 @@ def step_fast(rule, model, world, prev_sheep_move, noise):
 def count_in_goal(sheep, model):
     """How many sheep lie in the closed goal disc |p_i - x_g| <= R^g."""
     gx, gy, radius = model[GOAL_X], model[GOAL_Y], model[GOAL_RADIUS]
-    inside = 0
-    for i in range(sheep.shape[0]):
-        dx, dy = sheep[i, 0] - gx, sheep[i, 1] - gy
-        if math.sqrt(dx * dx + dy * dy) <= radius:
-            inside += 1
+    flat, inside = _flat(sheep), 0
+    for i in range(sheep.shape[0]):  # no branch: the square roots vectorise
+        dx, dy = flat[2 * i] - gx, flat[2 * i + 1] - gy
+        inside += math.sqrt(dx * dx + dy * dy) <= radius
     return inside
 
 
