@@ -16,10 +16,12 @@ masks (present [M]: in the world; moving [M]: not failed) and as blocks of obser
 noise drawn in NumPy (:mod:`shepherding.sensing`), so both back ends add the very same
 numbers; without noise the kernel is handed no block at all.
 The per-shepherd helpers are inlined (``inline="always"``): at M = 10 the calls and
-their reference counting cost more than the work. Parameters travel as one float64
-array with a slot per name in MODEL_FIELDS; the algorithm as a small tuple of ints from its
-row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`), never as a name. Equation
-numbers are the paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
+their reference counting cost more than the work; so are :func:`shepherd_moves` and
+:func:`count_in_goal` into the step (2-4 % of a step at N = 50, M = 1). Parameters
+travel as one float64 array with a slot per name in MODEL_FIELDS; the algorithm as a
+small tuple of ints from its row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`),
+never as a name. Equation numbers are the paper's as typeset: (1) the sheep forces,
+(3) the target rule, (4) v_k2.
 """
 
 from __future__ import annotations
@@ -613,7 +615,7 @@ def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, dista
     return d1 * v1x + d2 * v2x + d3 * v3x + d4 * v4x, d1 * v1y + d2 * v2y + d3 * v3y + d4 * v4y
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def shepherd_moves(
     rule, sheep, shepherds, present, moving, noise, model, move, work, views, distances
 ):
@@ -907,7 +909,7 @@ def step_fast(rule, model, world, prev_sheep_move, noise):
     return copy.sheep, copy.shepherds, sheep_move, work.shepherd_move
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def count_in_goal(sheep, model):
     """How many sheep lie in the closed goal disc |p_i - x_g| <= R^g."""
     gx, gy, radius = model[GOAL_X], model[GOAL_Y], model[GOAL_RADIUS]
