@@ -132,11 +132,11 @@ def rule_codes(algorithm) -> tuple[int, ...]:
 
 @njit(cache=True, error_model="numpy")
 def _phi(x, y):
-    """phi(x) = x / |x|, phi(0) = 0 (Section 2). Selects, not a branch, so a loop of
-    them vectorises."""
+    """phi(x) = x / |x|, phi(0) = 0 (Section 2)."""
     norm = math.sqrt(x * x + y * y)
-    live = norm > 0.0
-    return (x / norm if live else 0.0), (y / norm if live else 0.0)
+    if norm > 0.0:
+        return x / norm, y / norm
+    return 0.0, 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -150,10 +150,10 @@ def _psi_scale(norm, r_floor):
 
 @njit(cache=True, error_model="numpy")
 def _mean(total, count):
-    """total / count, or 0 for an empty set (the paper's rule after Eq. 1), where total
-    is a sum that started at +0: empty, it is +0, and +0 / 1 is the 0 wanted. No branch,
-    so a loop of them vectorises."""
-    return total / max(count, 1)
+    """total / count, or 0 for an empty set (the paper's rule after Eq. 1)."""
+    if count > 0:
+        return total / count
+    return 0.0
 
 
 @njit(cache=True, error_model="numpy")

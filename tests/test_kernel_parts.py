@@ -1,4 +1,4 @@
-"""The kernel's branch-free helpers on their edge cases, bit for bit against the
+"""The kernel's small helpers on their edge cases, bit for bit against the
 reference or values worked out by hand: the goal count at exactly R^g, the empty mean,
 phi(0), and the shepherds' two ways to their sheep distances (a row of the shared
 table, or their own)."""
