@@ -16,10 +16,12 @@ masks (present [M]: in the world; moving [M]: not failed) and as blocks of obser
 noise drawn in NumPy (:mod:`shepherding.sensing`), so both back ends add the very same
 numbers; without noise the kernel is handed no block at all.
 The per-shepherd helpers are inlined (``inline="always"``): at M = 10 the calls and
-their reference counting cost more than the work. Parameters travel as one float64
-array with a slot per name in MODEL_FIELDS; the algorithm as a small tuple of ints from its
-row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`), never as a name. Equation
-numbers are the paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
+their reference counting cost more than the work; so are :func:`shepherd_moves` and
+:func:`count_in_goal` into the step (2-4 % of a step at N = 50, M = 1). Parameters
+travel as one float64 array with a slot per name in MODEL_FIELDS; the algorithm as a
+small tuple of ints from its row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`),
+never as a name. Equation numbers are the paper's as typeset: (1) the sheep forces,
+(3) the target rule, (4) v_k2.
 """
 
 from __future__ import annotations
@@ -105,8 +107,6 @@ _REACH_MARGIN = 1.0 + 1e-9
 # Occlusion tests whose cosine lies within this of cos(theta) (a bearing gap within
 # about 1e-9 / sin(theta) of theta) are decided by the reference's own atan2 formula.
 _GAP_GUARD = 1e-9
-# "No distance table": each view's distances are computed where they are needed.
-_NO_TABLE = np.empty((0, 0))
 
 
 def pack_model(params: Params) -> np.ndarray:
@@ -209,16 +209,25 @@ def sheep_work(N, M):
     )
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _flat(points):
+    """points [n, 2] (C order) as one array [2 n]: x0, y0, x1, y1, ... A loop reading
+    flat[2 j] and flat[2 j + 1] vectorises with plain loads; read as points[j, 0], whose
+    row length is a run-time value to LLVM, it gathers, at twice the cost."""
+    return points.reshape(2 * points.shape[0])
+
+
 @njit(cache=True, error_model="numpy")
 def sheep_shepherd_distances(sheep, shepherds, table):
     """table[k, j] = |p_j - q_k| [M, N]: the pairs behind both M_i (within r) and
     N'_k (within r'), computed once a step for both (|q - p| and |p - q| are the same
     bits). The loop has no branch, so its square roots vectorise."""
+    flat = _flat(sheep)
     for k in range(shepherds.shape[0]):
         qx, qy = shepherds[k, 0], shepherds[k, 1]
         row = table[k]
         for j in range(sheep.shape[0]):
-            dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+            dx, dy = flat[2 * j] - qx, flat[2 * j + 1] - qy
             row[j] = math.sqrt(dx * dx + dy * dy)
 
 
@@ -238,8 +247,9 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     N, M = sheep.shape[0], shepherds.shape[0]
     r, r_floor, sign = model[R], model[R_FLOOR], model[ALIGNMENT_SIGN]
     reach2 = r * r * _REACH_MARGIN
+    prev, head = _flat(prev_move), _flat(heading)
     for i in range(N):
-        heading[i, 0], heading[i, 1] = _phi(prev_move[i, 0], prev_move[i, 1])
+        head[2 * i], head[2 * i + 1] = _phi(prev[2 * i], prev[2 * i + 1])
         for a in range(2):
             sep[i, a] = 0.0
             ali[i, a] = 0.0
@@ -330,8 +340,9 @@ def shepherd_work(N, M=1):
 @njit(cache=True, error_model="numpy", inline="always")
 def _distances_from(sheep, qx, qy, distance):
     """distance[j] = |p_j - q| for every sheep of a view (a loop that vectorises)."""
+    flat = _flat(sheep)
     for j in range(sheep.shape[0]):
-        dx, dy = sheep[j, 0] - qx, sheep[j, 1] - qy
+        dx, dy = flat[2 * j] - qx, flat[2 * j + 1] - qy
         distance[j] = math.sqrt(dx * dx + dy * dy)
 
 
@@ -375,10 +386,7 @@ def _prepare(rule, sheep, model, to_goal):
     point (returned), else |p_j - x_g| into to_goal [N] (and (0, 0) returned)."""
     if rule[TARGET] == OTS or rule[TARGET] == OTS_BEHIND:
         return _ots_point(sheep, model, rule[TARGET] == OTS_BEHIND)
-    gx, gy = model[GOAL_X], model[GOAL_Y]
-    for j in range(sheep.shape[0]):
-        dx, dy = sheep[j, 0] - gx, sheep[j, 1] - gy
-        to_goal[j] = math.sqrt(dx * dx + dy * dy)
+    _distances_from(sheep, model[GOAL_X], model[GOAL_Y], to_goal)
     return 0.0, 0.0
 
 
@@ -530,10 +538,10 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _keep_distance(sheep, k, qx, qy, model, occluded, work):
+def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
     """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4), of
-    shepherd k at (qx, qy); work's distance[j] = |p_j - q_k| for every j on entry."""
-    to_goal, seen, distance, _, unit_x, unit_y, kept_list, kept, by_distance = work
+    shepherd k at (qx, qy), given distance[j] = |p_j - q_k| for every j."""
+    to_goal, seen, _, _, unit_x, unit_y, kept_list, kept, by_distance = work
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     if occluded:
@@ -592,21 +600,18 @@ def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, distances):
+def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, distance):
     """v_k = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 of shepherd k from a view (sheep,
-    shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point;
-    distances[k] = |p_j - q_k| of this view, or distances empty: computed here."""
+    shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point and
+    distance[j] = |p_j - q_k| [N] of this view. (Each call site hands it one array,
+    never a variable that may hold either of two: numba's reference counting of those
+    cost about 0.15 us a step at M = 10.)"""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
-    distance = work[2]
-    if distances.shape[0] > 0:
-        distance[:] = distances[k]
-    else:
-        _distances_from(sheep, qx, qy, distance)
     tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0], distance)
     v1x, v1y = 0.0, 0.0
     if has_target:
         v1x, v1y = _phi(tx - qx, ty - qy)
-    v2x, v2y = _keep_distance(sheep, k, qx, qy, model, rule[OCCLUDED] != 0, work)
+    v2x, v2y = _keep_distance(sheep, k, qx, qy, model, rule[OCCLUDED] != 0, work, distance)
     gx, gy = _phi(model[GOAL_X] - qx, model[GOAL_Y] - qy)
     v3x, v3y = -gx, -gy
     v4x, v4y = _spread_out(shepherds, k, present, model)
@@ -614,7 +619,7 @@ def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, dista
     return d1 * v1x + d2 * v2x + d3 * v3x + d4 * v4x, d1 * v1y + d2 * v2y + d3 * v3y + d4 * v4y
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def shepherd_moves(
     rule, sheep, shepherds, present, moving, noise, model, move, work, views, distances
 ):
@@ -629,24 +634,32 @@ def shepherd_moves(
     positions (:func:`sheep_shepherd_distances`, which :func:`sheep_moves` leaves in its
     work), used under exact sensing, or empty (shape [0, 0]): computed here.
     """
-    point = np.empty(2)
-    if noise.shape[0] == 0:
-        point[0], point[1] = _prepare(rule, sheep, model, work[0])
+    exact = noise.shape[0] == 0
+    if exact and distances.shape[0] > 0:
+        point = _prepare(rule, sheep, model, work[0])
         for k in range(shepherds.shape[0]):
             move[k, 0], move[k, 1] = 0.0, 0.0
             if moving[k]:
                 move[k, 0], move[k, 1] = _shepherd_move(
-                    rule, sheep, shepherds, k, present, point, model, work, distances
+                    rule, sheep, shepherds, k, present, point, model, work, distances[k]
                 )
         return
     seen_sheep, seen_shepherds = views
+    point = (0.0, 0.0)
+    if exact:  # and no table: every shepherd's view is the truth
+        seen_sheep[:] = sheep
+        seen_shepherds[:] = shepherds
+        point = _prepare(rule, sheep, model, work[0])
+    distance = work[2]
     for k in range(shepherds.shape[0]):
         move[k, 0], move[k, 1] = 0.0, 0.0
         if moving[k]:
-            observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-            point[0], point[1] = _prepare(rule, seen_sheep, model, work[0])
+            if not exact:
+                observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
+                point = _prepare(rule, seen_sheep, model, work[0])
+            _distances_from(seen_sheep, seen_shepherds[k, 0], seen_shepherds[k, 1], distance)
             move[k, 0], move[k, 1] = _shepherd_move(
-                rule, seen_sheep, seen_shepherds, k, present, point, model, work, _NO_TABLE
+                rule, seen_sheep, seen_shepherds, k, present, point, model, work, distance
             )
 
 
@@ -752,9 +765,9 @@ def _advance(
         views,
         sheep_scratch[-1],  # the sheep-shepherd distances sheep_moves just computed
     )
-    for i in range(sheep.shape[0]):
-        sheep[i, 0] += sheep_move[i, 0]
-        sheep[i, 1] += sheep_move[i, 1]
+    position, step = _flat(sheep), _flat(sheep_move)
+    for m in range(position.shape[0]):
+        position[m] += step[m]
     for k in range(shepherds.shape[0]):
         shepherds[k, 0] += shepherd_move[k, 0]
         shepherds[k, 1] += shepherd_move[k, 1]
@@ -832,22 +845,23 @@ def shepherd_moves_in_turn(
     :func:`shepherd_moves`) from the world as it stands, shepherds l < k already at
     q_l(t+1); q_k += v_k in place, v(t) into move [M, 2]. Each computes its own sheep
     distances: the sheep have moved since sheep_moves_in_turn."""
-    point = np.empty(2)
     exact = noise.shape[0] == 0
-    if exact:
-        point[0], point[1] = _prepare(rule, sheep, model, work[0])
+    point = _prepare(rule, sheep, model, work[0]) if exact else (0.0, 0.0)
     seen_sheep, seen_shepherds = views
+    distance = work[2]
     for k in range(shepherds.shape[0]):
         move[k, 0], move[k, 1] = 0.0, 0.0
         if moving[k] and exact:
+            _distances_from(sheep, shepherds[k, 0], shepherds[k, 1], distance)
             move[k, 0], move[k, 1] = _shepherd_move(
-                rule, sheep, shepherds, k, present, point, model, work, _NO_TABLE
+                rule, sheep, shepherds, k, present, point, model, work, distance
             )
         elif moving[k]:
             observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-            point[0], point[1] = _prepare(rule, seen_sheep, model, work[0])
+            point = _prepare(rule, seen_sheep, model, work[0])
+            _distances_from(seen_sheep, seen_shepherds[k, 0], seen_shepherds[k, 1], distance)
             move[k, 0], move[k, 1] = _shepherd_move(
-                rule, seen_sheep, seen_shepherds, k, present, point, model, work, _NO_TABLE
+                rule, seen_sheep, seen_shepherds, k, present, point, model, work, distance
             )
         shepherds[k, 0] += move[k, 0]
         shepherds[k, 1] += move[k, 1]
@@ -899,15 +913,14 @@ def step_fast(rule, model, world, prev_sheep_move, noise):
     return copy.sheep, copy.shepherds, sheep_move, work.shepherd_move
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def count_in_goal(sheep, model):
     """How many sheep lie in the closed goal disc |p_i - x_g| <= R^g."""
     gx, gy, radius = model[GOAL_X], model[GOAL_Y], model[GOAL_RADIUS]
-    inside = 0
-    for i in range(sheep.shape[0]):
-        dx, dy = sheep[i, 0] - gx, sheep[i, 1] - gy
-        if math.sqrt(dx * dx + dy * dy) <= radius:
-            inside += 1
+    flat, inside = _flat(sheep), 0
+    for i in range(sheep.shape[0]):  # no branch: the square roots vectorise
+        dx, dy = flat[2 * i] - gx, flat[2 * i + 1] - gy
+        inside += math.sqrt(dx * dx + dy * dy) <= radius
     return inside
 
 
