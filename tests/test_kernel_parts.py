@@ -14,13 +14,10 @@ from shepherding.kernel import (
     _phi,
     count_in_goal,
     pack_model,
-    rule_codes,
-    scratch,
-    sheep_shepherd_distances,
-    shepherd_moves,
 )
 from shepherding.operators import phi
 from shepherding.reference import in_goal
+from tests.test_large_flocks import moves_with_and_without_table
 
 PARAMS = Params()
 GOAL = np.asarray(PARAMS.goal)
@@ -79,32 +76,11 @@ def test_shepherds_on_a_sheep_and_without_a_table_move_alike(algorithm):
     moves from the shared table's rows equal those computed from each shepherd's own
     distances, and a failed shepherd stays put."""
     rng = np.random.default_rng(5)
-    N, M = 40, 4
+    N = 40
     sheep = rng.uniform(0.0, 90.0, (N, 2))
     shepherds = np.vstack([sheep[7], sheep[7] + 30.0, sheep[7] + 30.0, [-20.0, 5.0]])
-    model, rule = pack_model(PARAMS), rule_codes(algorithm)
-    present = np.ones(M, np.bool_)
     moving = np.array([True, True, True, False])
-    table = np.empty((M, N))
-    sheep_shepherd_distances(sheep, shepherds, table)
+    table, with_table, own = moves_with_and_without_table(algorithm, sheep, shepherds, moving)
     assert table[0, 7] == 0.0
-    moves = []
-    for distances in (table, np.empty((0, 0))):
-        move, work = np.full((M, 2), np.nan), scratch(N, M)
-        exact = np.empty((0, 0, 2))
-        shepherd_moves(
-            rule,
-            sheep,
-            shepherds,
-            present,
-            moving,
-            exact,
-            model,
-            move,
-            work.shepherds,
-            work.views,
-            distances,
-        )
-        moves.append(move)
-    np.testing.assert_array_equal(moves[0], moves[1])
-    assert moves[0][3].tolist() == [0.0, 0.0] and np.isfinite(moves[0]).all()
+    np.testing.assert_array_equal(with_table, own)
+    assert with_table[3].tolist() == [0.0, 0.0] and np.isfinite(with_table).all()

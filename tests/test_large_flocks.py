@@ -258,27 +258,26 @@ def test_occlusion_sets_do_not_depend_on_the_order_left_by_the_last_step(theta):
         np.testing.assert_array_equal(kept, visible_under_occlusion(offsets, seen, theta))
 
 
-@pytest.mark.parametrize("algorithm", ["proposed", "fat_occ", "ots"])
-def test_shepherds_with_and_without_the_shared_distance_table_agree(algorithm):
-    """Under exact sensing the shepherds read the sheep-shepherd distances the sheep's
-    M_i computed; handed no table they compute their own: the same moves, bit for bit."""
-    rng = np.random.default_rng(13)
-    N, M = 300, 6
-    sheep, shepherds = _disc(rng, N, 80.0), _disc(rng, M, 110.0)
+def moves_with_and_without_table(algorithm, sheep, shepherds, moving):
+    """(table, moves, moves): the sheep-shepherd distance table and the shepherds' moves
+    under exact sensing, read from the table and, handed none, from distances each
+    shepherd computes itself (the moves' buffers start as NaN)."""
+    N, M = len(sheep), len(shepherds)
     rule, model = rule_codes(algorithm), pack_model(PARAMS)
-    present, moving = np.ones(M, np.bool_), np.ones(M, np.bool_)
+    present = np.ones(M, np.bool_)
     table = np.empty((M, N))
     sheep_shepherd_distances(sheep, shepherds, table)
     moves = []
     for distances in (table, np.empty((0, 0))):
-        move, work = np.empty((M, 2)), scratch(N, M)
+        move, work = np.full((M, 2), np.nan), scratch(N, M)
+        exact = np.empty((0, 0, 2))
         shepherd_moves(
             rule,
             sheep,
             shepherds,
             present,
             moving,
-            np.empty((0, 0, 2)),
+            exact,
             model,
             move,
             work.shepherds,
@@ -286,5 +285,18 @@ def test_shepherds_with_and_without_the_shared_distance_table_agree(algorithm):
             distances,
         )
         moves.append(move)
-    np.testing.assert_array_equal(moves[0], moves[1])
+    return table, moves[0], moves[1]
+
+
+@pytest.mark.parametrize("algorithm", ["proposed", "fat_occ", "ots"])
+def test_shepherds_with_and_without_the_shared_distance_table_agree(algorithm):
+    """Under exact sensing the shepherds read the sheep-shepherd distances the sheep's
+    M_i computed; handed no table they compute their own: the same moves, bit for bit."""
+    rng = np.random.default_rng(13)
+    N, M = 300, 6
+    sheep, shepherds = _disc(rng, N, 80.0), _disc(rng, M, 110.0)
+    table, with_table, own = moves_with_and_without_table(
+        algorithm, sheep, shepherds, np.ones(M, np.bool_)
+    )
+    np.testing.assert_array_equal(with_table, own)
     np.testing.assert_array_equal(table, np.linalg.norm(sheep[None] - shepherds[:, None], axis=-1))
