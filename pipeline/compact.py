@@ -282,15 +282,19 @@ def carried(sizes: list[tuple[int, Path]], joining: int) -> list[Path]:
     """The compacted files (``sizes``: (rows, path)) that a merge of ``joining`` new rows
     takes along, like a carry in base :data:`store.TIER_FANIN` = K: the files of the new
     rows' size (fewer than K times its rows) once there are K - 1 of them, then, with
-    those merged in, the files of the next size, and so on. A folder so holds at most
-    K - 1 files of each size, O(log n) in all, and a trial is rewritten once per size,
-    O(log n) times. Files that a footer says are empty (damaged: 0 rows) always go
-    along, to be found damaged and moved aside; full ones (MAX_FILE_ROWS) never."""
+    those merged in, the files of the next size, and so on; and any file smaller than
+    what joins it (cheaper to rewrite than the new rows, so a large batch leaves no small
+    files beside it). A folder so holds at most K - 1 files of each size, O(log n) in
+    all, and a trial is rewritten O(log n) times. Files that a footer says are empty
+    (damaged: 0 rows) always go along, to be found damaged and moved aside; full ones
+    (MAX_FILE_ROWS) never."""
     taken = [path for rows, path in sizes if rows == 0]
     rest = [(rows, path) for rows, path in sizes if 0 < rows < store.MAX_FILE_ROWS]
     while True:
         size = [(rows, path) for rows, path in rest if rows < store.TIER_FANIN * joining]
-        if not size or len(size) < store.TIER_FANIN - 1:
+        if len(size) < store.TIER_FANIN - 1:
+            size = [(rows, path) for rows, path in size if rows < joining]
+        if not size:
             return taken
         taken += [path for _, path in size]
         joining += sum(rows for rows, _ in size)

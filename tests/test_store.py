@@ -229,6 +229,9 @@ def test_compaction_carries_files_like_a_counter_in_base_4():
     assert compact.carried([*sizes, (160, Path("f"))], 10) == [a, b, c]
     assert compact.carried([*sizes, (159, Path("g"))], 10) == [a, b, c, d, e, Path("g")]
     assert compact.carried([(0, a), (store.MAX_FILE_ROWS, b)], 10 * store.MAX_FILE_ROWS) == [a]
+    # smaller than the new rows: cheaper to rewrite than they are, so taken along at once
+    assert compact.carried([(5, a), (100, b)], 10) == [a]
+    assert compact.carried([(5, a), (100, b)], 200) == [a, b]
 
 
 def test_abandoned_temporaries_are_only_those_of_dead_writers(tmp_path):
