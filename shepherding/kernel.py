@@ -632,10 +632,9 @@ def shepherd_moves(
     [0, ...]) means exact sensing, where all share the true positions and one
     :func:`_prepare`. work: from shepherd_work(N, M). distances [M, N]: |p_j - q_k| of these
     positions (:func:`sheep_shepherd_distances`, which :func:`sheep_moves` leaves in its
-    work), used under exact sensing, or empty (shape [0, 0]): computed here.
+    work), read under exact sensing; with noise each shepherd computes its own view's.
     """
-    exact = noise.shape[0] == 0
-    if exact and distances.shape[0] > 0:
+    if noise.shape[0] == 0:
         point = _prepare(rule, sheep, model, work[0])
         for k in range(shepherds.shape[0]):
             move[k, 0], move[k, 1] = 0.0, 0.0
@@ -645,18 +644,12 @@ def shepherd_moves(
                 )
         return
     seen_sheep, seen_shepherds = views
-    point = (0.0, 0.0)
-    if exact:  # and no table: every shepherd's view is the truth
-        seen_sheep[:] = sheep
-        seen_shepherds[:] = shepherds
-        point = _prepare(rule, sheep, model, work[0])
     distance = work[2]
     for k in range(shepherds.shape[0]):
         move[k, 0], move[k, 1] = 0.0, 0.0
         if moving[k]:
-            if not exact:
-                observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
-                point = _prepare(rule, seen_sheep, model, work[0])
+            observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds)
+            point = _prepare(rule, seen_sheep, model, work[0])
             _distances_from(seen_sheep, seen_shepherds[k, 0], seen_shepherds[k, 1], distance)
             move[k, 0], move[k, 1] = _shepherd_move(
                 rule, seen_sheep, seen_shepherds, k, present, point, model, work, distance

@@ -260,29 +260,29 @@ def test_occlusion_sets_do_not_depend_on_the_order_left_by_the_last_step(theta):
 
 def moves_with_and_without_table(algorithm, sheep, shepherds, moving):
     """(table, moves, moves): the sheep-shepherd distance table and the shepherds' moves
-    under exact sensing, read from the table and, handed none, from distances each
-    shepherd computes itself (the moves' buffers start as NaN)."""
+    read from it under exact sensing, and computed from each shepherd's own distances of
+    its view under zero noise (which sees every position as it is; the moves' buffers
+    start as NaN)."""
     N, M = len(sheep), len(shepherds)
     rule, model = rule_codes(algorithm), pack_model(PARAMS)
     present = np.ones(M, np.bool_)
     table = np.empty((M, N))
     sheep_shepherd_distances(sheep, shepherds, table)
     moves = []
-    for distances in (table, np.empty((0, 0))):
+    for noise in (np.empty((0, 0, 2)), np.zeros((M, N + M, 2))):
         move, work = np.full((M, 2), np.nan), scratch(N, M)
-        exact = np.empty((0, 0, 2))
         shepherd_moves(
             rule,
             sheep,
             shepherds,
             present,
             moving,
-            exact,
+            noise,
             model,
             move,
             work.shepherds,
             work.views,
-            distances,
+            table,
         )
         moves.append(move)
     return table, moves[0], moves[1]
@@ -291,7 +291,8 @@ def moves_with_and_without_table(algorithm, sheep, shepherds, moving):
 @pytest.mark.parametrize("algorithm", ["proposed", "fat_occ", "ots"])
 def test_shepherds_with_and_without_the_shared_distance_table_agree(algorithm):
     """Under exact sensing the shepherds read the sheep-shepherd distances the sheep's
-    M_i computed; handed no table they compute their own: the same moves, bit for bit."""
+    M_i computed; seeing through zero noise they compute their own: the same moves, bit
+    for bit."""
     rng = np.random.default_rng(13)
     N, M = 300, 6
     sheep, shepherds = _disc(rng, N, 80.0), _disc(rng, M, 110.0)
