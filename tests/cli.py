@@ -24,9 +24,10 @@ RESULT_COLUMNS = [
 ]
 
 
-def run_cli(results: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+def pipeline_cli(module: str, *args: str, check: bool = False) -> subprocess.CompletedProcess:
+    """``python -m pipeline.<module> <args>``; with ``check``, it must exit 0."""
     proc = subprocess.run(
-        [sys.executable, "-m", "pipeline.run", *args, f"results_dir={results}"],
+        [sys.executable, "-m", f"pipeline.{module}", *args],
         capture_output=True,
         text=True,
         timeout=300,
@@ -34,19 +35,16 @@ def run_cli(results: Path, *args: str, check: bool = True) -> subprocess.Complet
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc
+
+
+def run_cli(results: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    """``python -m pipeline.run <args> results_dir=<results>``."""
+    return pipeline_cli("run", *args, f"results_dir={results}", check=check)
 
 
 def run_report(results: Path, out: Path, check: bool = True) -> subprocess.CompletedProcess:
-    """``python -m pipeline.report`` of ``results`` into ``out``; with ``check``, it must exit 0."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "pipeline.report", f"results_dir={results}", f"out_dir={out}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    if check:
-        assert proc.returncode == 0, proc.stderr
-    return proc
+    """``python -m pipeline.report`` of ``results`` into ``out``."""
+    return pipeline_cli("report", f"results_dir={results}", f"out_dir={out}", check=check)
 
 
 def table(results: Path) -> pd.DataFrame:
@@ -64,12 +62,7 @@ def ran_counts(stdout: str) -> list[int]:
 
 def tool_cli(module: str, results: Path) -> subprocess.CompletedProcess:
     """``python -m pipeline.<module> results_dir=<results>`` (compact, verify, report)."""
-    return subprocess.run(
-        [sys.executable, "-m", f"pipeline.{module}", f"results_dir={results}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return pipeline_cli(module, f"results_dir={results}")
 
 
 def raw_keys(results: Path) -> list[str]:
