@@ -41,12 +41,14 @@ def checked(results: Iterator[list[dict]]) -> Iterator[list[dict]]:
 
 def shutdown() -> None:
     """End every worker this process started (joblib's loky pool, dask clients), so an
-    interrupted or failed sweep leaves no process computing behind it."""
+    interrupted or failed sweep leaves no process computing behind it. It waits until the
+    pool's workers are gone: a signal arriving as the sweep exits would otherwise leave
+    them holding its stdout and stderr until loky's idle timeout (300 s)."""
     from joblib.externals.loky import reusable_executor
 
     executor = reusable_executor._executor  # the pool joblib's loky backend reuses, if any
     if executor is not None:
-        executor.shutdown(wait=False, kill_workers=True)
+        executor.shutdown(wait=True, kill_workers=True)
     if dask_client.cache_info().currsize:
         for client in _clients:
             client.close(timeout=2)

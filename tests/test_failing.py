@@ -13,11 +13,10 @@ from pathlib import Path
 import pytest
 
 from pipeline import budget, console, store
-from tests.cli import ran_counts, run_cli, table
+from tests.cli import MID_SWEEP, MID_SWEEP_TRIALS, ran_counts, run_cli, table
 from tests.disks import read_only_view, tmpfs
 
 SWEEP = ["-m", "algo=fat,proposed", "M=1,2", "n_seeds=10", "world.max_steps=30"]  # 120 trials
-HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
 
 
 def cli(*args: str, cwd: Path, **popen) -> subprocess.Popen:
@@ -204,10 +203,11 @@ def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
     """SIGINT to the whole process group (as Ctrl-C sends it), SIGTERM to the sweep alone
     (as a batch scheduler does)."""
     results = tmp_path / "results"
-    proc = cli(*HEAVY, f"results_dir={results}", cwd=tmp_path)
+    proc = cli(*MID_SWEEP, f"results_dir={results}", cwd=tmp_path)
     deadline = time.monotonic() + 120
     while stored(results) < 2:
-        assert proc.poll() is None and time.monotonic() < deadline
+        assert proc.poll() is None, "the sweep finished before it could be interrupted"
+        assert time.monotonic() < deadline
         time.sleep(0.02)
     sent = time.monotonic()
     os.killpg(proc.pid, sig) if sig == signal.SIGINT else proc.send_signal(sig)
@@ -220,9 +220,22 @@ def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
     assert leftovers(results) == []
     assert wait_gone(proc.pid) == [], "a worker outlived the sweep"
     if sig == signal.SIGINT:
-        resumed = run_cli(results, *HEAVY)
-        assert ran_counts(resumed.stdout) == [36 - n]
-        assert len(table(results)) == 36
+        resumed = run_cli(results, *MID_SWEEP)
+        assert ran_counts(resumed.stdout) == [MID_SWEEP_TRIALS - n]
+        assert len(table(results)) == MID_SWEEP_TRIALS
+
+
+def test_signal_as_the_sweep_exits_leaves_no_worker_behind(tmp_path):
+    """A SIGTERM just after 'done in': the sweep's loky workers must already be gone, not
+    left holding its stdout and stderr until their idle timeout (300 s)."""
+    proc = cli("algo=fat", "M=1", "n_seeds=2", "world.max_steps=100", "results_dir=r", cwd=tmp_path)
+    for line in proc.stderr:
+        if line.startswith("done in"):
+            proc.send_signal(signal.SIGTERM)
+            break
+    out, err = proc.communicate(timeout=10)  # EOF once no process holds the pipes
+    assert proc.returncode in (0, -signal.SIGTERM)
+    assert wait_gone(proc.pid) == [], "a worker outlived the sweep"
 
 
 # --------------------------------------------------------------------------- bad inputs
