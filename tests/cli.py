@@ -11,6 +11,11 @@ import pandas as pd
 from pipeline import store
 
 SMALL = ["n_seeds=2", "world.max_steps=150"]
+# 120 trials of about 0.1 s on 2 workers: the store's first timed flush (2 s after the first
+# result) comes seconds before the end, so a signal or kill sent once trials are stored
+# lands mid-sweep. (36 such trials end in 2.5 s: the first flush can come after the end.)
+MID_SWEEP = ["algo=fat", "M=1", "n_seeds=40", "sheep.N=200", "world.max_steps=1500"]
+MID_SWEEP_TRIALS = 120
 RESULT_COLUMNS = [
     "algo",
     "pattern",

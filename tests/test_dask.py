@@ -14,7 +14,15 @@ import pandas as pd
 import pytest
 
 from pipeline import store
-from tests.cli import RESULT_COLUMNS, SMALL, ran_counts, run_cli, table
+from tests.cli import (
+    MID_SWEEP,
+    MID_SWEEP_TRIALS,
+    RESULT_COLUMNS,
+    SMALL,
+    ran_counts,
+    run_cli,
+    table,
+)
 
 pytest.importorskip("distributed")
 
@@ -117,12 +125,9 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
     assert store.count_trials(tmp_path) == 0
 
 
-HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
-
-
 def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
     address, procs = cluster
-    args = [*HEAVY, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
+    args = [*MID_SWEEP, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
     sweep = subprocess.Popen(
         [sys.executable, "-m", "pipeline.run", *args, f"results_dir={tmp_path}"],
         stdout=subprocess.PIPE,
@@ -137,16 +142,12 @@ def test_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
     sweep.communicate(timeout=300)
     finished = store.count_trials(tmp_path)
     resumed = run_cli(tmp_path, *args)
-    assert ran_counts(resumed.stdout) == [36 - finished]
-    assert len(table(tmp_path)) == 36
-
-
-# Long enough that the store's first flush (2 s after the first result) comes mid-sweep.
-LONG = ["algo=fat", "M=1", "n_seeds=30", "sheep.N=200", "world.max_steps=1500"]  # 90 trials
+    assert ran_counts(resumed.stdout) == [MID_SWEEP_TRIALS - finished]
+    assert len(table(tmp_path)) == MID_SWEEP_TRIALS
 
 
 def sweep_until_stored(address: str, results: Path, n: int) -> subprocess.Popen:
-    args = [*LONG, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
+    args = [*MID_SWEEP, "executor=dask", f"executor.address={address}", "executor.batch_size=1"]
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -188,5 +189,6 @@ def test_lost_scheduler_or_workers_end_in_one_line_and_rerun_completes(cluster, 
         f"error: dask scheduler {address} {what}; {n} trials stored, rerun to continue"
     )
     assert took < 5 + 10  # executor.timeout, plus a heartbeat and the exit
-    resumed = run_cli(tmp_path, *LONG, "executor=dask")  # a fresh local cluster
-    assert ran_counts(resumed.stdout) == [90 - n] and len(table(tmp_path)) == 90
+    resumed = run_cli(tmp_path, *MID_SWEEP, "executor=dask")  # a fresh local cluster
+    assert ran_counts(resumed.stdout) == [MID_SWEEP_TRIALS - n]
+    assert len(table(tmp_path)) == MID_SWEEP_TRIALS

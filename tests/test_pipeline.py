@@ -15,7 +15,15 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipeline import store
-from tests.cli import RESULT_COLUMNS, SMALL, ran_counts, run_cli, table
+from tests.cli import (
+    MID_SWEEP,
+    MID_SWEEP_TRIALS,
+    RESULT_COLUMNS,
+    SMALL,
+    ran_counts,
+    run_cli,
+    table,
+)
 
 
 @pytest.fixture(scope="module")
@@ -83,15 +91,10 @@ def test_damaged_file_is_reported_and_recomputed(sweep):
     assert store.scan_partition(sweep, victim.parent).damaged == []
 
 
-# 120 trials: long enough that the store's first flush (2 s after the first result) comes
-# well before the end, so a kill after it lands mid-sweep.
-HEAVY = ["algo=fat", "M=1", "n_seeds=40", "sheep.N=200", "world.max_steps=1500"]
-
-
 def test_kill_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
     killed, clean = tmp_path / "killed", tmp_path / "clean"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pipeline.run", *HEAVY, f"results_dir={killed}"],
+        [sys.executable, "-m", "pipeline.run", *MID_SWEEP, f"results_dir={killed}"],
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -104,10 +107,10 @@ def test_kill_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     partial = store.count_trials(killed)
-    assert 3 <= partial < 120
-    resumed = run_cli(killed, *HEAVY)
-    assert ran_counts(resumed.stdout) == [120 - partial]
-    run_cli(clean, *HEAVY)
+    assert 3 <= partial < MID_SWEEP_TRIALS
+    resumed = run_cli(killed, *MID_SWEEP)
+    assert ran_counts(resumed.stdout) == [MID_SWEEP_TRIALS - partial]
+    run_cli(clean, *MID_SWEEP)
     pd.testing.assert_frame_equal(table(killed)[RESULT_COLUMNS], table(clean)[RESULT_COLUMNS])
 
 
