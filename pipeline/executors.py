@@ -39,16 +39,17 @@ def checked(results: Iterator[list[dict]]) -> Iterator[list[dict]]:
         yield rows
 
 
-def shutdown() -> None:
-    """End every worker this process started (joblib's loky pool, dask clients), so an
-    interrupted or failed sweep leaves no process computing behind it. It waits until the
-    pool's workers are gone: a signal arriving as the sweep exits would otherwise leave
-    them holding its stdout and stderr until loky's idle timeout (300 s)."""
+def shutdown(kill: bool = True) -> None:
+    """End every worker this process started (joblib's loky pool, dask clients). ``kill``
+    (a failed or interrupted sweep) stops them mid-trial, and loky cleans up as the process
+    exits. Otherwise (the sweep is done, its workers idle) it waits until they have exited:
+    a signal arriving as the sweep exits would leave them holding its stdout and stderr
+    until loky's idle timeout (300 s)."""
     from joblib.externals.loky import reusable_executor
 
     executor = reusable_executor._executor  # the pool joblib's loky backend reuses, if any
     if executor is not None:
-        executor.shutdown(wait=True, kill_workers=True)
+        executor.shutdown(wait=not kill, kill_workers=kill)
     if dask_client.cache_info().currsize:
         for client in _clients:
             client.close(timeout=2)

@@ -240,6 +240,7 @@ def main() -> None:
             _hydra_job()
             for line in compact.compact_deferred().lines():  # the folders the jobs left loose
                 print(line, file=sys.stderr)
+            executors.shutdown(kill=False)
         except ValueError as err:  # preflight's, or Hydra's own refusal of its arguments
             sys.exit(f"error: {err}")
         except Interrupted as stop:
