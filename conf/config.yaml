@@ -43,7 +43,7 @@ budget:
 confirm: false
 
 # Hydra's own records (each job's config, overrides and log) go to the user's cache dir
-# ($XDG_CACHE_HOME or ~/.cache, else the temp dir)/shepherding/hydra, never into the
+# ($XDG_CACHE_HOME or ~/.cache, else the temp dir)/shepherding-hydra, never into the
 # store, so a read-only store stays usable; set hydra.run.dir / hydra.sweep.dir to move them.
 hydra:
   run:

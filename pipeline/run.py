@@ -165,17 +165,22 @@ def _git_commit() -> str | None:
     return out.stdout.strip() or None
 
 
+RECORDS = "shepherding-hydra"  # Hydra's records folder in the cache dir
+
+
 def hydra_records() -> str:
     """Where Hydra keeps its records (conf/config.yaml's ${hydra_records:}): the user's
-    cache dir, or the temp dir when that cannot be made."""
+    cache dir, or the temp dir when that cannot be made. The folder's name is no Python
+    name: a folder ``shepherding`` in a sweep's working directory would shadow the package
+    in its workers (an editable install's finder comes after the working directory)."""
     cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     for root in (cache, Path(tempfile.gettempdir())):
         try:
-            (root / "shepherding" / "hydra").mkdir(parents=True, exist_ok=True)
+            (root / RECORDS).mkdir(parents=True, exist_ok=True)
         except OSError:
             continue
-        return str(root / "shepherding" / "hydra")
-    return str(Path(tempfile.gettempdir()) / "shepherding" / "hydra")
+        return str(root / RECORDS)
+    return str(Path(tempfile.gettempdir()) / RECORDS)
 
 
 OmegaConf.register_new_resolver("hydra_records", hydra_records, replace=True)

@@ -19,9 +19,10 @@ from tests.disks import read_only_view, tmpfs
 SWEEP = ["-m", "algo=fat,proposed", "M=1,2", "n_seeds=10", "world.max_steps=30"]  # 120 trials
 
 
-def cli(*args: str, cwd: Path, **popen) -> subprocess.Popen:
-    """The sweep CLI in its own session, with Hydra's records under ``cwd``/cache."""
-    env = {**os.environ, "XDG_CACHE_HOME": str(cwd / "cache")}
+def cli(*args: str, cwd: Path, cache: Path | None = None, **popen) -> subprocess.Popen:
+    """The sweep CLI in its own session, with Hydra's records under ``cache``
+    (by default ``cwd``/cache)."""
+    env = {**os.environ, "XDG_CACHE_HOME": str(cache or cwd / "cache")}
     return subprocess.Popen(
         [sys.executable, "-m", "pipeline.run", *args],
         cwd=cwd,
@@ -320,7 +321,16 @@ def test_hydra_records_stay_out_of_the_store(tmp_path):
     code, _, err = finish(cli(*args, "results_dir=r", cwd=tmp_path))
     assert code == 0, err
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["trials"]
-    assert list((tmp_path / "cache" / "shepherding" / "hydra" / "run").iterdir())
+    assert list((tmp_path / "cache" / "shepherding-hydra" / "run").iterdir())
+
+
+def test_sweep_run_from_the_cache_dir_does_not_import_its_records(tmp_path):
+    """Hydra's records folder is no importable name: a folder ``shepherding`` in the
+    working directory is what the workers of an editable install would import instead."""
+    args = ["algo=fat", "M=1", "pattern=top_right", "n_seeds=4", "world.max_steps=20"]
+    code, out, err = finish(cli(*args, "results_dir=r", cwd=tmp_path, cache=tmp_path))
+    assert code == 0, err
+    assert ran_counts(out) == [4]
 
 
 # --------------------------------------------------------------------------- console
