@@ -34,9 +34,11 @@ CELLS_PER_SHEEP = 2
 def grid_work(N):
     """Scratch for :func:`grid_pair_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
-    list and one past the last [cells + 1], the lists [9 N], sheep per cell [cells]) and
-    one sheep's near partners (index; offset x, y, then phi(offset) x, y; squared
-    distance, then distance; psi(offset) x, y; [N] each)."""
+    list and one past the last [cells + 1], the lists [9 N], sheep per cell [cells],
+    each sheep's place in cell order [N], the listed sheep's positions x, y [9 N] each),
+    one sheep's near partners (place in cell order; offset x, y, then phi(offset) x, y;
+    squared distance, then distance; psi(offset) x, y; [N] each) and the sums in cell
+    order (a row of 8 a sheep [8 N], headings [2 N])."""
     cells = CELLS_PER_SHEEP * N + 16
     grid = (
         np.empty(N, np.int64),
@@ -44,16 +46,20 @@ def grid_work(N):
         np.empty(cells + 1, np.int64),
         np.empty(9 * N, np.int64),
         np.empty(cells, np.int64),
+        np.empty(N, np.int64),
+        np.empty(9 * N),
+        np.empty(9 * N),
     )
     near = (np.empty(N, np.int64), np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N))
-    return grid, near
+    return grid, near, (np.empty(8 * N), np.empty(2 * N))
 
 
 @njit(cache=True, error_model="numpy")
 def build_grid(sheep, r, grid):
     """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if a position
-    is not finite or r <= 0: then every sheep is every sheep's candidate)."""
-    cell_of, own_slot, start, lists, count = grid[0]
+    is not finite or r <= 0: then every sheep is every sheep's candidate), number the
+    sheep in cell order and copy each listed sheep's position beside its index."""
+    cell_of, own_slot, start, lists, count, place, list_x, list_y = grid[0]
     N = sheep.shape[0]
     x0, y0 = math.inf, math.inf
     x1, y1 = -math.inf, -math.inf
@@ -79,6 +85,14 @@ def build_grid(sheep, r, grid):
             c = int((sheep[i, 0] - x0) / side) * rows + int((sheep[i, 1] - y0) / side)
         cell_of[i] = c
         count[c] += 1
+    total = 0
+    for c in range(cells):  # count[c]: the first place of cell c, then one past its last
+        count[c], total = total, total + count[c]
+    for i in range(N):
+        place[i] = count[cell_of[i]]
+        count[cell_of[i]] += 1
+    for c in range(cells - 1, 0, -1):  # back to the sheep per cell
+        count[c] -= count[c - 1]
     start[0] = 0
     for c in range(cells):  # a cell's list: the sheep of the 3 x 3 block around it
         a, b = divmod(c, rows)
@@ -91,49 +105,62 @@ def build_grid(sheep, r, grid):
         count[c] = start[c]  # from here on: the next free slot of each list
     for j in range(N):
         a, b = divmod(cell_of[j], rows)
+        x, y = sheep[j, 0], sheep[j, 1]
         for a2 in range(max(a - 1, 0), min(a + 2, columns)):
             for b2 in range(max(b - 1, 0), min(b + 2, rows)):
                 c = a2 * rows + b2
+                slot = count[c]
                 if c == cell_of[j]:
-                    own_slot[j] = count[c]
-                lists[count[c]] = j
-                count[c] += 1
+                    own_slot[j] = slot
+                lists[slot], list_x[slot], list_y[slot] = j, x, y
+                count[c] = slot + 1
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def later_partners(i, grid):
     """(first, stop): the slots of the grid's lists holding the candidates j > i for
     sheep i's neighbours, in increasing j (every sheep within r of i is among them)."""
-    cell_of, own_slot, start, _, _ = grid[0]
+    cell_of, own_slot, start = grid[0][0], grid[0][1], grid[0][2]
     return own_slot[i] + 1, start[cell_of[i] + 1]
 
 
 @njit(cache=True, error_model="numpy")
 def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid):
-    """Add, for every sheep i and every j in N_i(t) (0 < |p_j - p_i| < r), psi(p_j - p_i)
-    to sep[i], phi(p_j - p_i) to coh[i], heading[j] = phi(u_j(t-1)) to ali[i] and 1 to
-    count[i] (Eq. 1's sums; the arrays [N, 2] / [N] arrive zeroed), in increasing j.
+    """Write, for every sheep i, the sums over j in N_i(t) (0 < |p_j - p_i| < r) of
+    psi(p_j - p_i) into sep[i], of phi(p_j - p_i) into coh[i], of heading[j] =
+    phi(u_j(t-1)) into ali[i] and their number into count[i] (Eq. 1's sums; [N, 2] /
+    [N]), each in increasing j.
 
     Each pair is visited once (i < j, i increasing) and reaches both sheep, so every
     sheep gets its terms in increasing partner index, the reference's order, and
-    psi(-x) = -psi(x) exactly. Candidates come from the grid; those with
-    |p_j - p_i|^2 < reach2 (r^2 and a hair) are gathered, their sqrt and quotients taken
-    in one loop (which vectorises), and the exact test on the distance decides.
-    grid: from grid_work(N).
+    psi(-x) = -psi(x) exactly. Candidates come from the grid, their positions from its
+    lists (read in a row); those with |p_j - p_i|^2 < reach2 (r^2 and a hair) are
+    gathered, their sqrt and quotients taken in one loop (which vectorises), and the
+    exact test on the distance decides. The sums build up in rows of 8 (sep, coh, ali,
+    count, one spare) in cell order, so one pair's read-modify-writes of sheep j fall
+    in one cache line and near sheep's rows lie near each other; a sheep's sums start
+    at +0 and so are never -0, and j's are read back exactly. grid: from grid_work(N).
     """
     N = sheep.shape[0]
     build_grid(sheep, r, grid)
-    partners = grid[0][3]
+    cell_of, own_slot, start, _, _, place, list_x, list_y = grid[0]
     near, near_x, near_y, near_d, psi_x, psi_y = grid[1]
+    acc, head = grid[2]
+    for k in range(8 * N):
+        acc[k] = 0.0
+    for i in range(N):
+        q = place[i]
+        head[2 * q], head[2 * q + 1] = heading[i, 0], heading[i, 1]
+    lists = grid[0][3]
     for i in range(N):
         xi, yi = sheep[i, 0], sheep[i, 1]
-        n_near = 0  # the candidates within reach2, gathered branch-free (~40 % are)
+        n_near = 0  # the candidates within reach2, gathered branch-free
         first, stop = later_partners(i, grid)
         for m in range(first, stop):
-            j = partners[m]
-            dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
+            dx, dy = list_x[m] - xi, list_y[m] - yi  # p_j - p_i
             d2 = dx * dx + dy * dy
-            near[n_near], near_x[n_near], near_y[n_near], near_d[n_near] = j, dx, dy, d2
+            near[n_near], near_x[n_near], near_y[n_near] = place[lists[m]], dx, dy
+            near_d[n_near] = d2
             n_near += d2 < reach2
         for m in range(n_near):
             d = math.sqrt(near_d[m])
@@ -141,26 +168,34 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
             scale = d * d * d if d >= r_floor else d * (r_floor * r_floor)  # _psi_scale
             psi_x[m], psi_y[m] = near_x[m] / scale, near_y[m] / scale
             near_x[m], near_y[m] = near_x[m] / d, near_y[m] / d
-        sep_x, sep_y, coh_x, coh_y = sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1]
-        ali_x, ali_y, n_i = ali[i, 0], ali[i, 1], count[i]
+        q = place[i]
+        a = 8 * q
+        sep_x, sep_y, coh_x, coh_y = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
+        ali_x, ali_y, n_i = acc[a + 4], acc[a + 5], acc[a + 6]
+        hx, hy = head[2 * q], head[2 * q + 1]
         for m in range(n_near):
             if not (0.0 < near_d[m] < r):  # N_i(t): 0 < |p_j - p_i| < r
                 continue
-            j = near[m]
+            j = near[m]  # j's place in cell order
+            b = 8 * j
             px, py, fx, fy = psi_x[m], psi_y[m], near_x[m], near_y[m]
             sep_x += px
             sep_y += py
-            sep[j, 0] -= px
-            sep[j, 1] -= py
+            acc[b] -= px
+            acc[b + 1] -= py
             coh_x += fx
             coh_y += fy
-            coh[j, 0] -= fx
-            coh[j, 1] -= fy
-            ali_x += heading[j, 0]
-            ali_y += heading[j, 1]
-            ali[j, 0] += heading[i, 0]
-            ali[j, 1] += heading[i, 1]
-            n_i += 1
-            count[j] += 1
-        sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = sep_x, sep_y, coh_x, coh_y
-        ali[i, 0], ali[i, 1], count[i] = ali_x, ali_y, n_i
+            acc[b + 2] -= fx
+            acc[b + 3] -= fy
+            ali_x += head[2 * j]
+            ali_y += head[2 * j + 1]
+            acc[b + 4] += hx
+            acc[b + 5] += hy
+            n_i += 1.0
+            acc[b + 6] += 1.0
+        acc[a], acc[a + 1], acc[a + 2], acc[a + 3] = sep_x, sep_y, coh_x, coh_y
+        acc[a + 4], acc[a + 5], acc[a + 6] = ali_x, ali_y, n_i
+    for i in range(N):
+        a = 8 * place[i]
+        sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
+        ali[i, 0], ali[i, 1], count[i] = acc[a + 4], acc[a + 5], int(acc[a + 6])
