@@ -17,7 +17,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import njit
+from numba.core import types
+from numba.extending import intrinsic
 
 # From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10):
 # a wash at N = 50, 1.15x quicker at N = 100, 1.3x at N = 200.
@@ -28,6 +31,25 @@ CELL_MARGIN = 1.0 + 1e-6
 # Cells at most this many per sheep (plus a few): a flock scattered far apart gets
 # coarser cells instead of a huge, mostly empty grid. Coarser cells only add candidates.
 CELLS_PER_SHEEP = 2
+
+
+@intrinsic
+def _subtract4(typingctx, row, at, a0, a1, a2, a3):
+    """row[at : at + 4] -= (a0, a1, a2, a3) as one 4-lane vector load, subtraction and
+    store: each lane the same IEEE subtraction as the scalar one (no fast-math flags),
+    in a quarter of the instructions. No bounds check (the caller's indices are in)."""
+
+    def codegen(context, builder, signature, args):
+        vector = ir.VectorType(ir.DoubleType(), 4)
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        slot = builder.bitcast(builder.gep(data, [args[1]]), vector.as_pointer())
+        terms = ir.Constant(vector, ir.Undefined)
+        for lane, value in enumerate(args[2:]):
+            terms = builder.insert_element(terms, value, ir.IntType(32)(lane))
+        builder.store(builder.fsub(builder.load(slot, align=8), terms), slot, align=8)
+        return context.get_dummy_value()
+
+    return types.void(row, at, a0, a1, a2, a3), codegen
 
 
 @njit(cache=True)
@@ -172,27 +194,23 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
         a = 8 * q
         sep_x, sep_y, coh_x, coh_y = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
         ali_x, ali_y, n_i = acc[a + 4], acc[a + 5], acc[a + 6]
-        hx, hy = head[2 * q], head[2 * q + 1]
+        minus_hx, minus_hy = -head[2 * q], -head[2 * q + 1]
         for m in range(n_near):
             if not (0.0 < near_d[m] < r):  # N_i(t): 0 < |p_j - p_i| < r
                 continue
             j = near[m]  # j's place in cell order
-            b = 8 * j
             px, py, fx, fy = psi_x[m], psi_y[m], near_x[m], near_y[m]
             sep_x += px
             sep_y += py
-            acc[b] -= px
-            acc[b + 1] -= py
             coh_x += fx
             coh_y += fy
-            acc[b + 2] -= fx
-            acc[b + 3] -= fy
             ali_x += head[2 * j]
             ali_y += head[2 * j + 1]
-            acc[b + 4] += hx
-            acc[b + 5] += hy
             n_i += 1.0
-            acc[b + 6] += 1.0
+            # j's row: sep -= psi, coh -= phi; ali, count -= (-heading[i], -1), which
+            # is += (heading[i], 1) exactly; the spare slot -= 0, which keeps it.
+            _subtract4(acc, 8 * j, px, py, fx, fy)
+            _subtract4(acc, 8 * j + 4, minus_hx, minus_hy, -1.0, 0.0)
         acc[a], acc[a + 1], acc[a + 2], acc[a + 3] = sep_x, sep_y, coh_x, coh_y
         acc[a + 4], acc[a + 5], acc[a + 6] = ali_x, ali_y, n_i
     for i in range(N):
