@@ -19,7 +19,7 @@ import math
 import numpy as np
 from llvmlite import ir
 from numba import njit
-from numba.core import types
+from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 # From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10):
@@ -52,13 +52,64 @@ def _subtract4(typingctx, row, at, a0, a1, a2, a3):
     return types.void(row, at, a0, a1, a2, a3), codegen
 
 
+@intrinsic
+def _gather_near8(typingctx, grid, m, xi, yi, reach2, near, n):
+    """Of the 8 candidates in slots m .. m + 7 of the grid's lists, those with
+    |p_j - p_i|^2 < reach2 appended at n to near's (index, offset x, y, squared
+    distance) in slot order; returns the new count. One 8-lane pass (the same IEEE
+    subtractions, products and sum per lane as the scalar form) and LLVM's
+    compress-stores (AVX-512's vcompress; elsewhere LLVM expands them, correct but
+    slower), instead of 8 branch-free scalar rounds of four stores each."""
+    doubles, ints = ir.VectorType(ir.DoubleType(), 8), ir.VectorType(ir.IntType(64), 8)
+    lanes = ir.VectorType(ir.IntType(32), 8)
+    cell_types = grid.types[0].types
+
+    def codegen(context, builder, signature, args):
+        grid_v, m_v, xi_v, yi_v, reach2_v, near_v, n_v = args
+        cells = builder.extract_value(grid_v, 0)
+
+        def data(array_type, value):
+            return context.make_array(array_type)(context, builder, value).data
+
+        def splat(value):
+            empty = ir.Constant(doubles, ir.Undefined)
+            first = builder.insert_element(empty, value, lanes.element(0))
+            return builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * 8))
+
+        def load(slot, vector):
+            at = builder.gep(data(cell_types[slot], builder.extract_value(cells, slot)), [m_v])
+            return builder.load(builder.bitcast(at, vector.as_pointer()), align=8)
+
+        dx = builder.fsub(load(6, doubles), splat(xi_v))
+        dy = builder.fsub(load(7, doubles), splat(yi_v))
+        d2 = builder.fadd(builder.fmul(dx, dx), builder.fmul(dy, dy))
+        within = builder.fcmp_ordered("<", d2, splat(reach2_v))
+        for k, vector in enumerate((load(3, ints), dx, dy, d2)):
+            kind = "i64" if k == 0 else "f64"
+            signature_k = ir.FunctionType(
+                ir.VoidType(), [vector.type, vector.type.element.as_pointer(), within.type]
+            )
+            store = cgutils.get_or_insert_function(
+                builder.module, signature_k, "llvm.masked.compressstore.v8" + kind
+            )
+            target = data(near.types[k], builder.extract_value(near_v, k))
+            builder.call(store, [vector, builder.gep(target, [n_v]), within])
+        popcount = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.IntType(8), [ir.IntType(8)]), "llvm.ctpop.i8"
+        )
+        found = builder.call(popcount, [builder.bitcast(within, ir.IntType(8))])
+        return builder.add(n_v, builder.zext(found, ir.IntType(64)))
+
+    return types.int64(grid, m, xi, yi, reach2, near, n), codegen
+
+
 @njit(cache=True)
 def grid_work(N):
     """Scratch for :func:`grid_pair_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists [9 N], sheep per cell [cells],
     each sheep's place in cell order [N], the listed sheep's positions x, y [9 N] each),
-    one sheep's near partners (place in cell order; offset x, y, then phi(offset) x, y;
+    one sheep's near partners (index; offset x, y, then phi(offset) x, y;
     squared distance, then distance; psi(offset) x, y; [N] each) and the sums in cell
     order (a row of 8 a sheep [8 N], headings [2 N])."""
     cells = CELLS_PER_SHEEP * N + 16
@@ -178,10 +229,14 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
         xi, yi = sheep[i, 0], sheep[i, 1]
         n_near = 0  # the candidates within reach2, gathered branch-free
         first, stop = later_partners(i, grid)
-        for m in range(first, stop):
+        tail = first
+        while tail + 8 <= stop:
+            n_near = _gather_near8(grid, tail, xi, yi, reach2, grid[1], n_near)
+            tail += 8
+        for m in range(tail, stop):  # the last few
             dx, dy = list_x[m] - xi, list_y[m] - yi  # p_j - p_i
             d2 = dx * dx + dy * dy
-            near[n_near], near_x[n_near], near_y[n_near] = place[lists[m]], dx, dy
+            near[n_near], near_x[n_near], near_y[n_near] = lists[m], dx, dy
             near_d[n_near] = d2
             n_near += d2 < reach2
         for m in range(n_near):
@@ -198,7 +253,7 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
         for m in range(n_near):
             if not (0.0 < near_d[m] < r):  # N_i(t): 0 < |p_j - p_i| < r
                 continue
-            j = near[m]  # j's place in cell order
+            j = place[near[m]]  # j's place in cell order
             px, py, fx, fy = psi_x[m], psi_y[m], near_x[m], near_y[m]
             sep_x += px
             sep_y += py
