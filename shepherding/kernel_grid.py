@@ -9,7 +9,9 @@ sits in its own cell's list. The candidates j > i for sheep i are then the rest 
 list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
 adds every neighbour term in the reference's order, increasing partner index, and
 stays bit-equal to it. Below GRID_MIN_N sheep the kernel keeps its all-pairs loop.
-Compiled with ``cache=True``, no fastmath, no threads.
+Compiled with ``cache=True``, no fastmath, no threads. Two small LLVM intrinsics do
+vector work numba does not emit by itself (8 candidates tested at once, a row of sums
+updated at once); each lane is the scalar code's own IEEE operation.
 """
 
 from __future__ import annotations
@@ -22,8 +24,10 @@ from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-# From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10):
-# a wash at N = 50, 1.15x quicker at N = 100, 1.3x at N = 200.
+# From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10,
+# bottom_left seed 0, us a step, all pairs / grid; issue 16, session 5): N = 50 10.0 /
+# 12.1, N = 75 16.4-17.1 / 17.5-17.7, N = 100 24.1-24.6 / 23.7-24.3 (ots_strombom's
+# gathered flock 23.3 / 23.5-24.2), N = 150 49.6-50.2 / 44.0-45.8: even at 100.
 GRID_MIN_N = 100
 # The cells are a little wider than r, so rounding in the cell index can never put two
 # sheep closer than r into cells two apart (the index errors are ~1e-12 cells at most).
