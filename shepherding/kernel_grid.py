@@ -211,12 +211,12 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     Each pair is visited once (i < j, i increasing) and reaches both sheep, so every
     sheep gets its terms in increasing partner index, the reference's order, and
     psi(-x) = -psi(x) exactly. Candidates come from the grid, their positions from its
-    lists (read in a row); those with |p_j - p_i|^2 < reach2 (r^2 and a hair) are
-    gathered, their sqrt and quotients taken in one loop (which vectorises), and the
-    exact test on the distance decides. The sums build up in rows of 8 (sep, coh, ali,
-    count, one spare) in cell order, so one pair's read-modify-writes of sheep j fall
-    in one cache line and near sheep's rows lie near each other; a sheep's sums start
-    at +0 and so are never -0, and j's are read back exactly. grid: from grid_work(N).
+    lists (read in a row, 8 at a time); those with |p_j - p_i|^2 < reach2 (r^2 and a
+    hair) are gathered, their sqrt and quotients taken in one loop (which vectorises),
+    and the exact test on the distance decides. The sums build up from +0 in rows of 8
+    (sep, coh, ali, the count as a float, exact, and a spare) in cell order, so one
+    pair's writes to sheep j are two vector updates of one cache line and near sheep's
+    rows lie near each other. grid: from grid_work(N).
     """
     N = sheep.shape[0]
     build_grid(sheep, r, grid)
