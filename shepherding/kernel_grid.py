@@ -57,54 +57,52 @@ def _subtract4(typingctx, row, at, a0, a1, a2, a3):
 
 
 @intrinsic
-def _gather_near8(typingctx, grid, m, xi, yi, reach2, near, n):
+def _gather_near8(
+    typingctx, list_x, list_y, lists, m, xi, yi, reach2, near, near_x, near_y, near_d, n
+):
     """Of the 8 candidates in slots m .. m + 7 of the grid's lists, those with
-    |p_j - p_i|^2 < reach2 appended at n to near's (index, offset x, y, squared
-    distance) in slot order; returns the new count. One 8-lane pass (the same IEEE
-    subtractions, products and sum per lane as the scalar form) and LLVM's
-    compress-stores (AVX-512's vcompress; elsewhere LLVM expands them, correct but
-    slower), instead of 8 branch-free scalar rounds of four stores each."""
+    |p_j - p_i|^2 < reach2 appended at n to near (index) and near_x, near_y, near_d
+    (offset, squared distance) in slot order; returns the new count. One 8-lane pass
+    (the same IEEE subtractions, products and sum per lane as the scalar form) and
+    LLVM's compress-stores (AVX-512's vcompress; elsewhere LLVM expands them, correct
+    but slower), instead of 8 branch-free scalar rounds of four stores each."""
     doubles, ints = ir.VectorType(ir.DoubleType(), 8), ir.VectorType(ir.IntType(64), 8)
     lanes = ir.VectorType(ir.IntType(32), 8)
-    cell_types = grid.types[0].types
 
     def codegen(context, builder, signature, args):
-        grid_v, m_v, xi_v, yi_v, reach2_v, near_v, n_v = args
-        cells = builder.extract_value(grid_v, 0)
-
-        def data(array_type, value):
-            return context.make_array(array_type)(context, builder, value).data
+        def data(k):  # the data pointer of argument k, an array
+            return context.make_array(signature.args[k])(context, builder, args[k]).data
 
         def splat(value):
             empty = ir.Constant(doubles, ir.Undefined)
             first = builder.insert_element(empty, value, lanes.element(0))
             return builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * 8))
 
-        def load(slot, vector):
-            at = builder.gep(data(cell_types[slot], builder.extract_value(cells, slot)), [m_v])
+        def load(k, vector):
+            at = builder.gep(data(k), [args[3]])
             return builder.load(builder.bitcast(at, vector.as_pointer()), align=8)
 
-        dx = builder.fsub(load(6, doubles), splat(xi_v))
-        dy = builder.fsub(load(7, doubles), splat(yi_v))
+        dx = builder.fsub(load(0, doubles), splat(args[4]))
+        dy = builder.fsub(load(1, doubles), splat(args[5]))
         d2 = builder.fadd(builder.fmul(dx, dx), builder.fmul(dy, dy))
-        within = builder.fcmp_ordered("<", d2, splat(reach2_v))
-        for k, vector in enumerate((load(3, ints), dx, dy, d2)):
-            kind = "i64" if k == 0 else "f64"
+        within = builder.fcmp_ordered("<", d2, splat(args[6]))
+        for k, vector in zip((7, 8, 9, 10), (load(2, ints), dx, dy, d2), strict=True):
+            kind = "i64" if k == 7 else "f64"
             signature_k = ir.FunctionType(
                 ir.VoidType(), [vector.type, vector.type.element.as_pointer(), within.type]
             )
             store = cgutils.get_or_insert_function(
                 builder.module, signature_k, "llvm.masked.compressstore.v8" + kind
             )
-            target = data(near.types[k], builder.extract_value(near_v, k))
-            builder.call(store, [vector, builder.gep(target, [n_v]), within])
+            builder.call(store, [vector, builder.gep(data(k), [args[11]]), within])
         popcount = cgutils.get_or_insert_function(
             builder.module, ir.FunctionType(ir.IntType(8), [ir.IntType(8)]), "llvm.ctpop.i8"
         )
         found = builder.call(popcount, [builder.bitcast(within, ir.IntType(8))])
-        return builder.add(n_v, builder.zext(found, ir.IntType(64)))
+        return builder.add(args[11], builder.zext(found, ir.IntType(64)))
 
-    return types.int64(grid, m, xi, yi, reach2, near, n), codegen
+    arguments = (list_x, list_y, lists, m, xi, yi, reach2, near, near_x, near_y, near_d, n)
+    return types.int64(*arguments), codegen
 
 
 @njit(cache=True)
@@ -112,10 +110,12 @@ def grid_work(N):
     """Scratch for :func:`grid_pair_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists [9 N], sheep per cell [cells],
-    each sheep's place in cell order [N], the listed sheep's positions x, y [9 N] each),
-    one sheep's near partners (index; offset x, y, then phi(offset) x, y;
-    squared distance, then distance; psi(offset) x, y; [N] each) and the sums in cell
-    order (a row of 8 a sheep [8 N], headings [2 N])."""
+    each sheep's place in cell order [N], the listed sheep's positions [2, 9 N]), one
+    sheep's near partners (index [N]; offset x, y, then phi(offset) x, y; squared
+    distance, then distance; psi(offset) x, y [5, N]) and the sums in cell order (a
+    row of 8 a sheep, then the headings: [10 N]). As few arrays as that: the tuple
+    travels with every step, and each array in it costs reference counting even below
+    GRID_MIN_N (5 more took 0.15-0.2 us a step, 4 %, at N = 50, M = 1)."""
     cells = CELLS_PER_SHEEP * N + 16
     grid = (
         np.empty(N, np.int64),
@@ -124,11 +124,9 @@ def grid_work(N):
         np.empty(9 * N, np.int64),
         np.empty(cells, np.int64),
         np.empty(N, np.int64),
-        np.empty(9 * N),
-        np.empty(9 * N),
+        np.empty((2, 9 * N)),
     )
-    near = (np.empty(N, np.int64), np.empty(N), np.empty(N), np.empty(N), np.empty(N), np.empty(N))
-    return grid, near, (np.empty(8 * N), np.empty(2 * N))
+    return grid, (np.empty(N, np.int64), np.empty((5, N))), np.empty(10 * N)
 
 
 @njit(cache=True, error_model="numpy")
@@ -136,7 +134,8 @@ def build_grid(sheep, r, grid):
     """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if a position
     is not finite or r <= 0: then every sheep is every sheep's candidate), number the
     sheep in cell order and copy each listed sheep's position beside its index."""
-    cell_of, own_slot, start, lists, count, place, list_x, list_y = grid[0]
+    cell_of, own_slot, start, lists, count, place, positions = grid[0]
+    list_x, list_y = positions[0], positions[1]
     N = sheep.shape[0]
     x0, y0 = math.inf, math.inf
     x1, y1 = -math.inf, -math.inf
@@ -220,22 +219,25 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     """
     N = sheep.shape[0]
     build_grid(sheep, r, grid)
-    cell_of, own_slot, start, _, _, place, list_x, list_y = grid[0]
-    near, near_x, near_y, near_d, psi_x, psi_y = grid[1]
-    acc, head = grid[2]
+    _, _, _, lists, _, place, positions = grid[0]
+    list_x, list_y = positions[0], positions[1]
+    near, rows = grid[1]
+    near_x, near_y, near_d, psi_x, psi_y = rows[0], rows[1], rows[2], rows[3], rows[4]
+    acc = grid[2]  # rows of sums [8 N], then headings from 8 N on
     for k in range(8 * N):
         acc[k] = 0.0
     for i in range(N):
-        q = place[i]
-        head[2 * q], head[2 * q + 1] = heading[i, 0], heading[i, 1]
-    lists = grid[0][3]
+        h = 8 * N + 2 * place[i]
+        acc[h], acc[h + 1] = heading[i, 0], heading[i, 1]
     for i in range(N):
         xi, yi = sheep[i, 0], sheep[i, 1]
         n_near = 0  # the candidates within reach2, gathered branch-free
         first, stop = later_partners(i, grid)
         tail = first
         while tail + 8 <= stop:
-            n_near = _gather_near8(grid, tail, xi, yi, reach2, grid[1], n_near)
+            n_near = _gather_near8(
+                list_x, list_y, lists, tail, xi, yi, reach2, near, near_x, near_y, near_d, n_near
+            )
             tail += 8
         for m in range(tail, stop):  # the last few
             dx, dy = list_x[m] - xi, list_y[m] - yi  # p_j - p_i
@@ -253,7 +255,7 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
         a = 8 * q
         sep_x, sep_y, coh_x, coh_y = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
         ali_x, ali_y, n_i = acc[a + 4], acc[a + 5], acc[a + 6]
-        minus_hx, minus_hy = -head[2 * q], -head[2 * q + 1]
+        minus_hx, minus_hy = -acc[8 * N + 2 * q], -acc[8 * N + 2 * q + 1]
         for m in range(n_near):
             if not (0.0 < near_d[m] < r):  # N_i(t): 0 < |p_j - p_i| < r
                 continue
@@ -263,8 +265,8 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
             sep_y += py
             coh_x += fx
             coh_y += fy
-            ali_x += head[2 * j]
-            ali_y += head[2 * j + 1]
+            ali_x += acc[8 * N + 2 * j]
+            ali_y += acc[8 * N + 2 * j + 1]
             n_i += 1.0
             # j's row: sep -= psi, coh -= phi; ali, count -= (-heading[i], -1), which
             # is += (heading[i], 1) exactly; the spare slot -= 0, which keeps it.
