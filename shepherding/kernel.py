@@ -34,7 +34,7 @@ from numba import njit
 
 from shepherding.algorithms import TARGET_RULES, lookup
 from shepherding.choices import check_trial
-from shepherding.kernel_grid import GRID_MIN_N, _subtract4, grid_pair_sums, grid_work
+from shepherding.kernel_grid import GRID_MIN_N, subtract4, grid_pair_sums, grid_work
 from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
 
@@ -284,8 +284,8 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
                 n_i += 1.0
                 # j's row: sep -= psi, coh -= phi; ali, count -= (-heading[i], -1),
                 # which is += (heading[i], 1) exactly; the spare slot -= 0 keeps it.
-                _subtract4(acc, 8 * j, px, py, fx, fy)
-                _subtract4(acc, 8 * j + 4, minus_hx, minus_hy, -1.0, 0.0)
+                subtract4(acc, 8 * j, px, py, fx, fy)
+                subtract4(acc, 8 * j + 4, minus_hx, minus_hy, -1.0, 0.0)
             sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = sep_x, sep_y, coh_x, coh_y
             ali[i, 0], ali[i, 1], count[i] = ali_x, ali_y, int(n_i)
     sheep_shepherd_distances(sheep, shepherds, to_shepherds)

@@ -38,7 +38,7 @@ CELLS_PER_SHEEP = 2
 
 
 @intrinsic
-def _subtract4(typingctx, row, at, a0, a1, a2, a3):
+def subtract4(typingctx, row, at, a0, a1, a2, a3):
     """row[at : at + 4] -= (a0, a1, a2, a3) as one 4-lane vector load, subtraction and
     store: each lane the same IEEE subtraction as the scalar one (no fast-math flags),
     in a quarter of the instructions. No bounds check (the caller's indices are in)."""
@@ -270,8 +270,8 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
             n_i += 1.0
             # j's row: sep -= psi, coh -= phi; ali, count -= (-heading[i], -1), which
             # is += (heading[i], 1) exactly; the spare slot -= 0, which keeps it.
-            _subtract4(acc, 8 * j, px, py, fx, fy)
-            _subtract4(acc, 8 * j + 4, minus_hx, minus_hy, -1.0, 0.0)
+            subtract4(acc, 8 * j, px, py, fx, fy)
+            subtract4(acc, 8 * j + 4, minus_hx, minus_hy, -1.0, 0.0)
         acc[a], acc[a + 1], acc[a + 2], acc[a + 3] = sep_x, sep_y, coh_x, coh_y
         acc[a + 4], acc[a + 5], acc[a + 6] = ali_x, ali_y, n_i
     for i in range(N):
