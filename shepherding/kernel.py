@@ -34,7 +34,7 @@ from numba import njit
 
 from shepherding.algorithms import TARGET_RULES, lookup
 from shepherding.choices import check_trial
-from shepherding.kernel_grid import GRID_MIN_N, subtract4, grid_pair_sums, grid_work
+from shepherding.kernel_grid import GRID_MIN_N, grid_pair_sums, grid_work, subtract4
 from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
 
