@@ -191,11 +191,11 @@ def _numpy_sum(values, n):
 # --------------------------------------------------------------------------- sheep
 
 
-@njit(cache=True)
 def sheep_work(N, M):
     """Scratch for sheep_moves: (heading, separation, alignment, cohesion, repulsion
     sums [N, 2], neighbour counts [N], shepherd counts [N], the neighbour grid, the
-    sheep-shepherd distances [M, N])."""
+    sheep-shepherd distances [M, N]). Allocated by NumPy, as every scratch here: numba's
+    own allocation code, with its error messages, took 5 s of a cold compile."""
     return (
         np.empty((N, 2)),
         np.empty((N, 2)),
@@ -315,7 +315,6 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
 # --------------------------------------------------------------------------- shepherds
 
 
-@njit(cache=True)
 def shepherd_work(N, M=1):
     """Scratch for the shepherd functions of M shepherds: [N] each (to_goal, seen (for
     callers listing N'_k; the kernel needs only its size), distance, and for FAT-OCC
@@ -347,7 +346,6 @@ def _distances_from(sheep, qx, qy, distance):
         distance[j] = math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=True)
 def view_work(N, M):
     """Scratch for one shepherd's noisy view: (sheep [N, 2], shepherds [M, 2])."""
     return np.empty((N, 2)), np.empty((M, 2))
@@ -431,16 +429,14 @@ def _sort_key(distance, j):
 
 
 @njit(cache=True, error_model="numpy")
-def _sort_by_distance(order, distance, keys=None):
+def _sort_by_distance(order, distance, keys):
     """Sort the permutation order [N] by (distance[j], j), a NaN counting as +inf: the
     unique order NumPy's stable argsort gives, whatever order it starts in. An
     insertion sort, about linear from the last step's order (sheep move little in a
-    step), on the keys gathered in order's order into keys [N] (scratch; a fresh one
-    if not given), so that its inner loop reads them in a row; past 8 N moves (a fresh
-    or a shuffled start) a stable merge sort instead."""
+    step), on the keys gathered in order's order into keys [N] (scratch), so that its
+    inner loop reads them in a row; past 8 N moves (a fresh or a shuffled start) a
+    heapsort of the rest instead."""
     N = order.shape[0]
-    if keys is None:
-        keys = np.empty(N)
     for m in range(N):
         keys[m] = _sort_key(distance, order[m])
     moves, limit = 0, 8 * N
@@ -461,10 +457,45 @@ def _sort_by_distance(order, distance, keys=None):
         keys[slot], order[slot] = d, j
         moves += m - slot
         if moves > limit:
-            for i in range(N):
-                keys[i] = _sort_key(distance, i)
-            order[:] = np.argsort(keys[:N], kind="mergesort")
+            _heap_sort(keys[:N], order)
             return
+
+
+@njit(cache=True, error_model="numpy")
+def _heap_sort(keys, order):
+    """Sort keys [n] and order [n] together by (key, order) in place. The pairs are all
+    distinct, so the result is the one sorted order, as a stable sort from the identity
+    would give; a heapsort needs no buffer (numba's argsort would allocate one, and its
+    allocation code took seconds of a cold compile)."""
+    n = keys.shape[0]
+    for root in range(n // 2 - 1, -1, -1):
+        _sift_down(keys, order, root, n)
+    for end in range(n - 1, 0, -1):
+        keys[0], keys[end] = keys[end], keys[0]
+        order[0], order[end] = order[end], order[0]
+        _sift_down(keys, order, 0, end)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sift_down(keys, order, root, n):
+    """Move keys[root] (with order[root]) down the max-heap keys[:n] to its place."""
+    while True:
+        child = 2 * root + 1
+        if child >= n:
+            return
+        if child + 1 < n and _before(keys[child], order[child], keys[child + 1], order[child + 1]):
+            child += 1
+        if not _before(keys[root], order[root], keys[child], order[child]):
+            return
+        keys[root], keys[child] = keys[child], keys[root]
+        order[root], order[child] = order[child], order[root]
+        root = child
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _before(d, j, e, ell):
+    """(d, j) < (e, ell)."""
+    return d < e or (d == e and j < ell)
 
 
 @njit(cache=True, error_model="numpy")
@@ -680,7 +711,6 @@ class Scratch(NamedTuple):
     views: tuple
 
 
-@njit(cache=True)
 def scratch(N, M):
     """Fresh Scratch for N sheep and M shepherds."""
     return Scratch(np.empty((M, 2)), sheep_work(N, M), shepherd_work(N, M), view_work(N, M))
@@ -688,25 +718,17 @@ def scratch(N, M):
 
 @njit(cache=True, error_model="numpy")
 def advance(rule, model, world, prev_sheep_move, sheep_move, noise, work):
-    """One synchronous step in place (Sections 2-3): u(t) into sheep_move and v(t) into
+    """One step in place (Sections 2-3): u(t) into sheep_move and v(t) into
     work.shepherd_move, both from the world at t (u(t-1) = prev_sheep_move), then
-    p += u and q += v. noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
+    p += u and q += v (with params.update "sequential", :func:`_advance_in_turn`).
+    noise [M, N + M, 2] (or empty) as in :func:`shepherd_moves`."""
     sheep, shepherds, present, moving = world
-    _advance(
-        rule,
-        model,
-        sheep,
-        shepherds,
-        present,
-        moving,
-        prev_sheep_move,
-        sheep_move,
-        noise,
-        work.shepherd_move,
-        work.sheep,
-        work.shepherds,
-        work.views,
-    )
+    parts = (rule, model, sheep, shepherds, present, moving, prev_sheep_move, sheep_move, noise)
+    buffers = (work.shepherd_move, work.sheep, work.shepherds, work.views)
+    if model[UPDATE] == SEQUENTIAL:  # the harness's in-turn step
+        _advance_in_turn(*parts, *buffers)
+    else:
+        _advance(*parts, *buffers)
 
 
 @njit(cache=True, error_model="numpy")
@@ -725,26 +747,10 @@ def _advance(
     shepherd_scratch,
     views,
 ):
-    """:func:`advance` on the structures' parts. run_steps unpacks World and Scratch
-    once per call and calls this: taking their arrays out every step (even inlined)
-    costs about 0.2 us of reference counting, 5 % of a step at N = 50, M = 1."""
-    if model[UPDATE] == SEQUENTIAL:
-        _advance_in_turn(
-            rule,
-            model,
-            sheep,
-            shepherds,
-            present,
-            moving,
-            prev_sheep_move,
-            sheep_move,
-            noise,
-            shepherd_move,
-            sheep_scratch,
-            shepherd_scratch,
-            views,
-        )
-        return
+    """:func:`advance`'s synchronous step on the structures' parts. run_steps unpacks
+    World and Scratch once per call and calls this: taking their arrays out every step
+    (even inlined) costs about 0.2 us of reference counting, 5 % of a step at N = 50,
+    M = 1."""
     sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
     shepherd_moves(
         rule,
@@ -896,7 +902,6 @@ def _advance_in_turn(
     )
 
 
-@njit(cache=True)
 def step_fast(rule, model, world, prev_sheep_move, noise):
     """One step from a copy of the world: (sheep(t+1), shepherds(t+1), u(t), v(t)),
     like :func:`shepherding.step`. rule: from :func:`rule_codes`."""
@@ -919,9 +924,50 @@ def count_in_goal(sheep, model):
 
 
 @njit(cache=True, error_model="numpy")
-def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travelled, paths):
-    """Steps t = first .. stop - 1 until every sheep is in the goal (checked after each
+def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travelled, paths, work):
+    """:func:`_run_loop` with synchronous updates (the paper's)."""
+    return _run_loop(
+        _advance, rule, model, world, prev_move, faults, noise, first, stop, travelled, paths, work
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def run_steps_in_turn(
+    rule, model, world, prev_move, faults, noise, first, stop, travelled, paths, work
+):
+    """:func:`_run_loop` with sequential updates (params.update "sequential"). A function
+    of its own, so that numba compiles this path only when a trial uses it (a quarter
+    of a cold compile)."""
+    return _run_loop(
+        _advance_in_turn,
+        rule,
+        model,
+        world,
+        prev_move,
+        faults,
+        noise,
+        first,
+        stop,
+        travelled,
+        paths,
+        work,
+    )
+
+
+def trial_work(N, M):
+    """run_steps' buffers for N sheep and M shepherds: (Scratch, u [N, 2], the shepherds'
+    speeds [M], the empty noise block of exact sensing)."""
+    return scratch(N, M), np.zeros((N, 2)), np.empty(M), np.empty((0, 0, 2))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _run_loop(
+    step, rule, model, world, prev_move, faults, noise, first, stop, travelled, paths, work
+):
+    """Steps t = first .. stop - 1, each by ``step`` (:func:`_advance` or
+    :func:`_advance_in_turn`), until every sheep is in the goal (checked after each
     step); the state carries over between calls, so a trial may run in several.
+    work: from :func:`trial_work`, reused by every call of a trial.
 
     world (sheep, shepherds, present, moving) and prev_move [N, 2] = u(first - 1) are
     advanced in place. faults = (failed indices, fault step, remove): at t = fault step
@@ -938,10 +984,8 @@ def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travell
     record = sheep_path.shape[0] > 1
     N, M = sheep.shape[0], shepherds.shape[0]
     failed, fault_step, remove = faults
-    move, speeds = np.zeros((N, 2)), np.empty(M)
-    exact = np.empty((0, 0, 2))
-    work = scratch(N, M)
-    shepherd_move, sheep_scratch, shepherd_scratch, views = work
+    buffers, move, speeds, exact = work
+    shepherd_move, sheep_scratch, shepherd_scratch, views = buffers
     given_prev, swapped = prev_move, False
     steps, inside = first, 0
     while steps < stop:
@@ -951,7 +995,7 @@ def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travell
                 if remove:
                     present[k] = False
         step_noise = noise[steps - first] if noise.shape[0] > 0 else exact
-        _advance(
+        step(
             rule,
             model,
             sheep,
@@ -971,15 +1015,19 @@ def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travell
             vx, vy = shepherd_move[k, 0], shepherd_move[k, 1]
             speeds[k] = math.sqrt(vx * vx + vy * vy)
         travelled += _numpy_sum(speeds, M)
-        if record:
-            sheep_path[steps] = sheep
-            shepherd_path[steps] = shepherds
+        if record:  # element by element: no shape checks to compile
+            for i in range(N):
+                sheep_path[steps, i, 0], sheep_path[steps, i, 1] = sheep[i, 0], sheep[i, 1]
+            for k in range(M):
+                shepherd_path[steps, k, 0] = shepherds[k, 0]
+                shepherd_path[steps, k, 1] = shepherds[k, 1]
         prev_move, move, swapped = move, prev_move, not swapped
         inside = count_in_goal(sheep, model)
         if inside == N:
             break
     if swapped:  # u(steps - 1) is in the local buffer: hand it back for the next call
-        given_prev[:] = prev_move
+        for i in range(N):
+            given_prev[i, 0], given_prev[i, 1] = prev_move[i, 0], prev_move[i, 1]
     return inside == N, steps, travelled, inside
 
 
@@ -1058,12 +1106,14 @@ def simulate_fast(
     paths = (sheep_path, shepherd_path)
     world, prev_move = World(sheep, shepherds, _mask(None, M), _mask(None, M)), np.zeros((N, 2))
     code, model = rule_codes(algorithm), pack_model(params)
+    run = run_steps_in_turn if params.update == "sequential" else run_steps
+    work = trial_work(N, M)
     steps, travelled, success, inside = 0, 0.0, False, 0
     while steps < params.max_steps and not success:
         block = np.empty((0, M, N + M, 2)) if noise is None else _noise(next(noise), (M, N + M, 2))
         stop = params.max_steps if noise is None else min(params.max_steps, steps + len(block))
-        success, steps, travelled, inside = run_steps(
-            code, model, world, prev_move, faults, block, steps, stop, travelled, paths
+        success, steps, travelled, inside = run(
+            code, model, world, prev_move, faults, block, steps, stop, travelled, paths, work
         )
     trajectory = None
     if record:

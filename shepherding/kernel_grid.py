@@ -105,7 +105,6 @@ def _gather_near8(
     return types.int64(*arguments), codegen
 
 
-@njit(cache=True)
 def grid_work(N):
     """Scratch for :func:`grid_pair_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's

@@ -240,7 +240,7 @@ def test_sort_by_distance_is_numpy_stable_argsort_from_any_start():
         distance[rng.random(n) < 0.05] = np.nan
         distance[rng.random(n) < 0.05] = np.inf
         order = rng.permutation(n)
-        _sort_by_distance(order, distance)
+        _sort_by_distance(order, distance, np.empty(n))
         key = np.where(np.isnan(distance), np.inf, distance)
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
 
