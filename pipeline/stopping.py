@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import os
 import signal
+import threading
 from collections.abc import Iterator
 
 # errno -> how the one line says it
@@ -37,12 +39,34 @@ class Tally:
     stored = 0
 
 
+# Code that must not be cut short by an exception: multiprocessing's and loky's
+# book-keeping. Interrupted mid-way, a semaphore can be unlinked but never unregistered
+# from loky's resource tracker, which then warns at exit that it "leaked" and fails to
+# remove it again (FileNotFoundError): two lines of noise after the one line of a stop.
+PROTECTED_CODE = (os.sep + "multiprocessing" + os.sep, os.sep.join(("", "loky", "backend", "")))
+RETRY_SECONDS = 0.01
+
+
+def in_protected_code(frame) -> bool:
+    """Is the main thread, at ``frame``, inside code listed in PROTECTED_CODE?"""
+    while frame is not None:
+        if any(part in frame.f_code.co_filename for part in PROTECTED_CODE):
+            return True
+        frame = frame.f_back
+    return False
+
+
 @contextlib.contextmanager
 def signals_raise_interrupted() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` in the main thread;
-    a second signal while stopping is ignored, so the clean-up is not cut short."""
+    a second signal while stopping is ignored, so the clean-up is not cut short. A
+    signal that finds the main thread in protected code (:func:`in_protected_code`) is
+    sent again every RETRY_SECONDS until it does not."""
 
     def handler(signum, frame):
+        if in_protected_code(frame):
+            threading.Timer(RETRY_SECONDS, os.kill, (os.getpid(), signum)).start()
+            return
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
         raise Interrupted(signum)

@@ -11,8 +11,10 @@ import time
 from pathlib import Path
 
 import pytest
+from joblib.externals.loky.backend import resource_tracker
 
 from pipeline import budget, console, store
+from pipeline.stopping import Interrupted, signals_raise_interrupted
 from tests.cli import MID_SWEEP, MID_SWEEP_TRIALS, ran_counts, run_cli, table
 from tests.disks import read_only_view, tmpfs
 
@@ -224,6 +226,31 @@ def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
         resumed = run_cli(results, *MID_SWEEP)
         assert ran_counts(resumed.stdout) == [MID_SWEEP_TRIALS - n]
         assert len(table(results)) == MID_SWEEP_TRIALS
+
+
+def test_a_signal_inside_the_resource_trackers_protocol_waits_for_its_end():
+    """A signal that lands while the main thread talks to loky's resource tracker is
+    raised once that call has returned: cut short, the tracker would keep a semaphore
+    registered that was already unlinked and warn about it at exit."""
+    tracker = resource_tracker._resource_tracker
+    write, sent = tracker._write, []
+
+    def signalled_write(message):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)  # the handler runs here, inside the tracker's protocol
+        write(message)
+        sent.append(message)
+
+    with signals_raise_interrupted(), pytest.raises(Interrupted):
+        tracker._write = signalled_write
+        try:
+            resource_tracker.register("/shepherding-test", "dummy")  # loky's test kind
+        finally:
+            tracker._write = write
+        time.sleep(1)  # the retried signal arrives here
+        pytest.fail("the signal was lost")
+    assert len(sent) == 1
+    resource_tracker.unregister("/shepherding-test", "dummy")
 
 
 def test_signal_as_the_sweep_exits_leaves_no_worker_behind(tmp_path):
