@@ -53,14 +53,9 @@ def _replay(part, path, shepherd_path, theta, r_shepherd, work, repeats):
 
 
 @njit(cache=True)
-def _replay_law(rule, path, shepherd_path, model, work, distances, repeats):
+def _replay_law(rule, path, shepherd_path, model, work, distances, views, repeats):
     M = shepherd_path.shape[1]
-    move, present, noise, views = (
-        np.empty((M, 2)),
-        np.ones(M, np.bool_),
-        np.empty((0, 0, 2)),
-        kernel.view_work(1, M),
-    )
+    move, present, noise = np.empty((M, 2)), np.ones(M, np.bool_), np.empty((0, 0, 2))
     for _ in range(repeats):
         for t in range(path.shape[0]):
             kernel.sheep_shepherd_distances(path[t], shepherd_path[t], distances)
@@ -112,7 +107,8 @@ def main(N: int = 50, M: int = 10) -> None:
     for algorithm in ("fat", "fat_occ"):
         work, distances = kernel.shepherd_work(N, M), np.empty((M, N))
         rule = kernel.rule_codes(algorithm)
-        run = partial(_replay_law, rule, path, shepherd_path, model, work, distances)
+        views = kernel.view_work(1, M)
+        run = partial(_replay_law, rule, path, shepherd_path, model, work, distances, views)
         law[algorithm] = _best_us(run, steps)
         print(f"  shepherd_moves {algorithm:8s} {law[algorithm]:6.2f} us per step (with the table)")
     extra = law["fat_occ"] - law["fat"]
