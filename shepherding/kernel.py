@@ -10,7 +10,8 @@ Layout: :func:`sheep_moves`, :func:`shepherd_moves` (per shepherd: :func:`observ
 noisy view, :func:`_prepare` and :func:`_target`, FAT-OCC's :func:`occlusion_visible`),
 :func:`advance` (one synchronous step in place; with params.update "sequential" the
 harness's in-turn step, :func:`_advance_in_turn`, on paths of its own: the synchronous
-ones are untouched) and :func:`run_steps` (the loop over a range of steps);
+ones are untouched) and :func:`run_steps` (the loop over a range of steps;
+:func:`run_steps_in_turn` with sequential updates, compiled only when used);
 :func:`simulate_fast` is what ``simulate`` calls. The robustness studies travel as
 masks (present [M]: in the world; moving [M]: not failed) and as blocks of observation
 noise drawn in NumPy (:mod:`shepherding.sensing`), so both back ends add the very same
