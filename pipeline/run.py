@@ -11,6 +11,7 @@ it has gathered enough loose files, else once at the end of the sweep.
 
 from __future__ import annotations
 
+import copy
 import datetime
 import functools
 import os
@@ -22,6 +23,7 @@ import warnings
 from pathlib import Path
 
 import hydra
+import yaml
 from omegaconf import OmegaConf
 
 import shepherding
@@ -234,6 +236,30 @@ def _compose_each_job_once() -> None:
     Sweeper.validate_batch_is_legal = checked_by_preflight
 
 
+def _parse_each_config_file_once() -> None:
+    """Hydra reads and parses every YAML file of the config tree again for every job:
+    about 280 parses in a 16-job sweep, a fifth of a warm sweep's time. Each file's
+    text is parsed once: ``OmegaConf.load`` of an open file keeps what YAML gave for
+    that text and builds each config from a copy of it (the same config, as the text
+    is the same)."""
+    from omegaconf._utils import get_yaml_loader
+
+    load, parsed = OmegaConf.load, {}
+
+    def load_once(file_):
+        if not hasattr(file_, "read"):
+            return load(file_)
+        text = file_.read()
+        if text not in parsed:
+            parsed[text] = yaml.load(text, Loader=get_yaml_loader())
+        obj = parsed[text]
+        if obj is not None and not isinstance(obj, (list, dict, str)):
+            raise OSError(f"Invalid loaded object type: {type(obj).__name__}")
+        return OmegaConf.create() if obj is None else OmegaConf.create(copy.deepcopy(obj))
+
+    OmegaConf.load = staticmethod(load_once)
+
+
 def main() -> None:
     start = time.perf_counter()
     # A sweep that stops early cancels joblib's queued batches on purpose: no warning.
@@ -242,6 +268,7 @@ def main() -> None:
         try:
             os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))
             _compose_each_job_once()
+            _parse_each_config_file_once()
             _hydra_job()
             for line in compact.compact_deferred().lines():  # the folders the jobs left loose
                 print(line, file=sys.stderr)
