@@ -221,7 +221,7 @@ def _merge(results_dir, folder: Path) -> Compaction:
     try:
         for start in range(0, table.num_rows, store.MAX_FILE_ROWS):
             chunk = table.slice(start, store.MAX_FILE_ROWS)
-            temp = store.write_temp(chunk, folder, meta, compression="zstd", sync=True)
+            temp = store.write_temp(chunk, folder, meta, compacted=True, sync=True)
             outputs.append((temp.name, store.new_name(store.COMPACTED_PREFIX)))
             chunks.append(chunk["trial_key"].to_pylist())
         journal = _write_journal(folder, outputs, [p.name for p in merged])  # see repair()
@@ -236,9 +236,11 @@ def _merge(results_dir, folder: Path) -> Compaction:
         path.unlink(missing_ok=True)
         store.WRITTEN.forget(path)
         _unlink_index(path)
+        _INDEXED.pop(path, None), _ROWS.pop(path, None)
     journal.unlink()
     for (_, final), keys in zip(outputs, chunks, strict=True):
-        store.index_file(results_dir, folder / final, keys)
+        if store.index_file(results_dir, folder / final, keys):
+            _remember(_INDEXED, folder / final)  # valid as written
     done.merged, done.written, done.rows = len(merged), len(outputs), table.num_rows
     return done
 
@@ -268,14 +270,44 @@ def index_unindexed(results_dir, folder: Path) -> int:
     """Build the key index of each compacted file of ``folder`` that lacks a valid one
     (stores written before indexes existed, an index found stale or damaged), from the
     file's key column read with its page checksums; returns how many were built. Call
-    under the folder's lock."""
+    under the folder's lock. An index this process found valid, or wrote, is not checked
+    again while neither file has changed (size, mtime): a sweep compacts a folder many
+    times. (A lookup checks every block it reads anyway, so damage since is refused.)"""
     built = 0
     for path, kind in store.trial_files(folder, []):
-        if kind == "compacted" and not store.index_valid(results_dir, path):
+        if kind != "compacted" or _unchanged(_INDEXED, path):
+            continue
+        if not store.index_valid(results_dir, path):
             tables, read, _, _ = store.read_files(results_dir, [(path, kind)], ["trial_key"])
-            if read and store.index_file(results_dir, path, tables[0]["trial_key"].to_pylist()):
-                built += 1
+            if not (
+                read and store.index_file(results_dir, path, tables[0]["trial_key"].to_pylist())
+            ):
+                continue
+            built += 1
+        _remember(_INDEXED, path)
     return built
+
+
+_INDEXED: dict[Path, tuple] = {}  # compacted file: its and its index's (size, mtime) when valid
+_ROWS: dict[Path, tuple] = {}  # compacted file: ((size, mtime), rows in its footer)
+
+
+def _signature(path: Path, with_index: bool = True) -> tuple | None:
+    """(size, mtime_ns) of ``path`` (and of its key index), or None if one is gone."""
+    try:
+        stats = [path.stat()] + ([key_index.index_path(path).stat()] if with_index else [])
+    except FileNotFoundError:
+        return None
+    return tuple((st.st_size, st.st_mtime_ns) for st in stats)
+
+
+def _unchanged(memo: dict, path: Path) -> bool:
+    mark = memo.get(path)
+    return mark is not None and mark == _signature(path)
+
+
+def _remember(memo: dict, path: Path) -> None:
+    memo[path] = _signature(path)
 
 
 def carried(sizes: list[tuple[int, Path]], joining: int) -> list[Path]:
@@ -320,15 +352,26 @@ def _holding(results_dir, folder: Path, paths: list[Path], tables: list[pa.Table
 
 def _sizes(files: list[tuple[Path, str]]) -> list[tuple[int, Path]]:
     """(rows, path) of the compacted files, from their footers (a damaged footer: 0 rows,
-    so the file is read, found damaged and moved aside)."""
+    so the file is read, found damaged and moved aside); a footer this process has read
+    is not read again while its file is unchanged (size, mtime). The rows only choose
+    which files a merge takes along: every file taken is read in full, checksums and all."""
     sizes = []
     for path, kind in files:
-        if kind == "compacted":
-            try:
-                with pa.OSFile(str(path)) as source:
-                    sizes.append((pq.ParquetFile(source).metadata.num_rows, path))
-            except (OSError, ValueError, pa.ArrowException):
-                sizes.append((0, path))
+        if kind != "compacted":
+            continue
+        mark = _signature(path, with_index=False)
+        known = _ROWS.get(path)
+        if known is not None and known[0] == mark:  # read before, unchanged since
+            sizes.append((known[1], path))
+            continue
+        try:
+            with pa.OSFile(str(path)) as source:
+                rows = pq.ParquetFile(source).metadata.num_rows
+        except (OSError, ValueError, pa.ArrowException):
+            sizes.append((0, path))
+            continue
+        _ROWS[path] = (mark, rows)
+        sizes.append((rows, path))
     return sizes
 
 

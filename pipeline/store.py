@@ -189,22 +189,26 @@ def temp_path(folder: Path) -> Path:
 
 
 def write_temp(
-    table: pa.Table, folder: Path, metadata: dict, compression="snappy", sync: bool = False
+    table: pa.Table, folder: Path, metadata: dict, compacted: bool = False, sync: bool = False
 ) -> Path:
     """``table`` as a finished Parquet file under a temporary name in ``folder``
-    (segments: snappy, quick to write; compacted files: zstd, small); with ``sync``,
-    its content is on the disk (fsync) when this returns."""
+    (segments: snappy and no column statistics, quick to write; compacted files: zstd,
+    with statistics for outside readers' filters); with ``sync``, its content is on the
+    disk (fsync) when this returns. Written through a plain file: pyarrow resolving a
+    path's filesystem cost a tenth of a segment's write."""
     folder.mkdir(parents=True, exist_ok=True)
     temp = temp_path(folder)
     try:
-        pq.write_table(
-            table.replace_schema_metadata(metadata),
-            temp,
-            compression=compression,
-            row_group_size=ROW_GROUP_ROWS,
-            use_dictionary=DICTIONARY_COLUMNS,
-            write_page_checksum=True,
-        )
+        with pa.OSFile(str(temp), "wb") as sink:
+            pq.write_table(
+                table.replace_schema_metadata(metadata),
+                sink,
+                compression="zstd" if compacted else "snappy",
+                row_group_size=ROW_GROUP_ROWS,
+                use_dictionary=DICTIONARY_COLUMNS,
+                write_statistics=compacted,
+                write_page_checksum=True,
+            )
         if sync:
             fsync(temp)
     except BaseException:
