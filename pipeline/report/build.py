@@ -7,7 +7,9 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from pipeline.report import figures, gallery, page, readings
 from pipeline.report import sensitivity as sensitivity_section
@@ -45,9 +47,7 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         "results_dir": str(trials_root(options.results_dir)),
         "filter": options.filter_text(),
         "n_trials": len(trials),
-        "trial_keys_sha256": hashlib.sha256(
-            "\n".join(sorted(trials["trial_key"])).encode()
-        ).hexdigest(),
+        "trial_keys_sha256": keys_digest(trials["trial_key"]),
         "damaged_files_skipped": len(damaged),
     }
     with report_output(options.out_dir, covers) as out:
@@ -101,6 +101,23 @@ def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
     clips = gallery.make_clips(shown, Path(options.out_dir), out, progress)
     progress("writing index.html")
     out.write_text("index.html", page.render(info, summary, pairs, list(out.names), clips))
+
+
+def keys_digest(keys: pd.Series) -> str:
+    """SHA-256 of the keys sorted and joined by newlines. Keys all of one length without
+    NUL bytes (the store's) are sorted as fixed-width bytes: the same order (UTF-8's is
+    code-point order), 5x quicker than sorting 10^6 Python strings."""
+    array = pa.array(keys, pa.large_string())
+    array = array.combine_chunks() if isinstance(array, pa.ChunkedArray) else array
+    if len(array) and array.null_count == 0:
+        ends = np.frombuffer(array.buffers()[1], np.int64)[array.offset :][: len(array) + 1]
+        data = np.frombuffer(array.buffers()[2], np.uint8)[ends[0] : ends[-1]]
+        width = int(ends[1] - ends[0])
+        if width and (np.diff(ends) == width).all() and data.all():
+            rows = np.full((len(array), width + 1), ord("\n"), np.uint8)
+            rows[:, :width] = np.sort(data.view(f"S{width}")).view(np.uint8).reshape(-1, width)
+            return hashlib.sha256(rows.tobytes()[:-1]).hexdigest()
+    return hashlib.sha256("\n".join(sorted(keys)).encode()).hexdigest()
 
 
 def in_words(shown: pd.DataFrame) -> str:
