@@ -157,8 +157,9 @@ def _fig1(trials, shown, requested, out: ReportOutput, progress) -> str:
                 "yes" if rep.matches else "**no**",
             ]
         )
-    patterns = [p for p in PATTERNS if p in set(trials["pattern"])]
-    algos = order(trials["algo"])
+    stored = set(trials["pattern"].unique())  # not set(column): 10^6 strings took 4 s
+    patterns = [p for p in PATTERNS if p in stored]
+    algos = order(trials["algo"].unique())
     figures.fig1_trajectories(replays, patterns, algos, M, out.path("fig1_trajectories.png"))
     columns = ["algo", "pattern", "M", "seed", "stored steps", "re-run steps", "reproduced"]
     table = ordered(pd.DataFrame(rows, columns=columns), ["pattern", "algo"])
