@@ -66,7 +66,10 @@ def km_curve(steps, success, max_steps: float, level: float = LEVEL) -> Survival
 
 def rmst(steps, success, max_steps: float) -> float:
     """Area under the Kaplan-Meier curve from 0 to max_steps."""
-    sf = _fit(steps, success, max_steps)
+    return _area(_fit(steps, success, max_steps), max_steps)
+
+
+def _area(sf, max_steps: float) -> float:
     inside = sf.quantiles < max_steps
     t = np.concatenate([[0.0], sf.quantiles[inside], [max_steps]])
     s = np.concatenate([[1.0], sf.probabilities[inside]])
@@ -76,7 +79,10 @@ def rmst(steps, success, max_steps: float) -> float:
 def median_time(steps, success, max_steps: float) -> float:
     """The first step at which S(t) <= 1/2, or NaN when fewer than half the trials succeed
     by max_steps (the median is then not reached)."""
-    sf = _fit(steps, success, max_steps)
+    return _median(_fit(steps, success, max_steps))
+
+
+def _median(sf) -> float:
     reached = sf.probabilities <= 0.5
     return float(sf.quantiles[reached][0]) if reached.any() else np.nan
 
@@ -84,7 +90,14 @@ def median_time(steps, success, max_steps: float) -> float:
 def rmst_summary(steps, success, max_steps: float, rng: np.random.Generator) -> tuple:
     """(rmst, lo, hi, median time) of one cell, rows already in canonical order."""
     lo, hi = bootstrap_mean_ci(capped_times(steps, success, max_steps), rng)
-    return rmst(steps, success, max_steps), lo[0], hi[0], median_time(steps, success, max_steps)
+    area, median = rmst_and_median(steps, success, max_steps)
+    return area, lo[0], hi[0], median
+
+
+def rmst_and_median(steps, success, max_steps: float) -> tuple[float, float]:
+    """(rmst, median_time) of one cell, from one Kaplan-Meier fit."""
+    sf = _fit(steps, success, max_steps)
+    return _area(sf, max_steps), _median(sf)
 
 
 def km_curves(trials) -> dict:
