@@ -10,8 +10,11 @@ other cells are in the report.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy.special import ndtri
@@ -21,6 +24,7 @@ from pipeline.report.resample import resampled_means
 BASE_SEED = 20240601
 N_BOOT = 4000
 LEVEL = 0.95
+THREADS = os.cpu_count() or 1
 
 
 def wilson_interval(k: int, n: int, level: float = LEVEL) -> tuple[float, float]:
@@ -68,3 +72,16 @@ def bootstrap_mean_ci(
     tail = 100 * (1 - level) / 2
     lo, hi = np.percentile(means, [tail, 100 - tail], axis=0)
     return lo, hi
+
+
+@contextlib.contextmanager
+def bootstraps():
+    """``interval(values, key)``: a future of ``bootstrap_mean_ci(values, rng_for(key))``,
+    run on THREADS threads while the caller goes on (the resampling loop releases the
+    GIL; each interval has its own generator, so the threads change no value)."""
+    with ThreadPoolExecutor(THREADS) as pool:
+        yield lambda values, key: pool.submit(_bootstrap, values, key)
+
+
+def _bootstrap(values, key: str) -> tuple[np.ndarray, np.ndarray]:
+    return bootstrap_mean_ci(values, rng_for(key))

@@ -14,8 +14,8 @@ import numpy as np
 import pandas as pd
 
 from pipeline.report.matched import mcnemar_exact_p, newcombe_paired_interval
-from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
-from pipeline.report.survival import capped_times, rmst_summary
+from pipeline.report.stats import bootstraps, wilson_interval
+from pipeline.report.survival import capped_times, rmst_and_median
 from pipeline.trial_rows import param_columns
 from shepherding import ALGORITHMS, Params
 from shepherding.algorithms import BASELINE, UNREAD_VALUES
@@ -97,18 +97,26 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     measured = list(dict.fromkeys([*(m.name for m in summarised()), "success", "steps"]))
     measured.append("max_steps")
     used = dict.fromkeys([*keys, "seed", "trial_key", *measured])
+    cells = []
+    with bootstraps() as interval:
+        for values, cell in canonical(trials[list(used)]).groupby(keys, sort=False)[measured]:
+            label = _label("summary", keys, values)
+            steps, success, tau = cell["steps"], cell["success"], _max_steps(cell)
+            won = cell[[m.name for m in MEANS]].to_numpy(dtype=float)[success.to_numpy()]
+            won = np.asfortranarray(won)  # as .loc gave it: its mean's sums are pairwise
+            capped = capped_times(steps, success, tau)
+            cells.append(
+                (values, len(cell), _rates(cell), won, rmst_and_median(steps, success, tau))
+                + (interval(won, label), interval(capped, f"rmst|{label}"))
+            )
     rows = []
-    cells = canonical(trials[list(used)]).groupby(keys, sort=False)
-    for values, cell in cells[measured]:
-        label = _label("summary", keys, values)
-        summaries = {**_rates(cell), **_over_successes(cell, label)}
+    for values, n, rates, won, (rmst, median), over, rmst_interval in cells:
+        summaries = {**rates, **_over_successes(won, *over.result())}
+        (lo,), (hi,) = rmst_interval.result()
         success_ci = summaries["success"][-2:]
-        rmst, lo, hi, median = rmst_summary(
-            cell["steps"], cell["success"], _max_steps(cell), rng_for(f"rmst|{label}")
-        )
         halfwidths = ((success_ci[1] - success_ci[0]) / 2, (hi - lo) / 2 / rmst)
         rows.append(
-            [*values, len(cell), *(v for m in summarised() for v in summaries[m.name])]
+            [*values, n, *(v for m in summarised() for v in summaries[m.name])]
             + [rmst, lo, hi, median, *halfwidths]
         )
     return ordered(pd.DataFrame(rows, columns=[*keys, *SUMMARY_COLUMNS]), keys)
@@ -127,12 +135,10 @@ def _rates(cell: pd.DataFrame) -> dict:
     return summaries
 
 
-def _over_successes(cell: pd.DataFrame, label: str) -> dict:
-    """{name: (mean, lo, hi[, median])} per mean metric, over the cell's successful
-    trials, all metrics from one bootstrap resample of those trials; blank where a trial
-    lacks the metric."""
-    won = cell.loc[cell["success"], [m.name for m in MEANS]].to_numpy(dtype=float)
-    lo, hi = bootstrap_mean_ci(won, rng_for(label))
+def _over_successes(won: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> dict:
+    """{name: (mean, lo, hi[, median])} per mean metric over the cell's successful trials
+    ``won`` [n, k], the bootstrap interval (lo, hi) from one resample of those trials;
+    blank where a trial lacks the metric."""
     mean = won.mean(axis=0) if len(won) else np.full(len(MEANS), np.nan)
     summaries = {}
     for i, m in enumerate(MEANS):
@@ -180,22 +186,28 @@ def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
     both = base.rename(columns={"algo": "baseline"}).merge(
         prop, on=match, suffixes=("_baseline", "_proposed")
     )
+    cells = []
+    with bootstraps() as interval:
+        for values, cell in both.sort_values("seed", kind="stable").groupby(keys, sort=False):
+            sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
+            ok = sb & sp
+            diff = np.column_stack([_diff(cell, m.name) for m in MEANS])[ok]
+            rmst_diff = _diff(cell, "capped")
+            label = _label("paired", keys, values)
+            counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
+            cells.append(
+                (values, diff, rmst_diff.mean(), tuple(map(int, counts)))
+                + (interval(diff, label), interval(rmst_diff, f"rmst|{label}"))
+            )
     rows = []
-    for values, cell in both.sort_values("seed", kind="stable").groupby(keys, sort=False):
-        sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
-        ok = sb & sp
-        diff = np.column_stack([_diff(cell, m.name) for m in MEANS])[ok]
-        label = _label("paired", keys, values)
-        lo, hi = bootstrap_mean_ci(diff, rng_for(label))
-        mean = diff.mean(axis=0) if ok.any() else np.full(len(MEANS), np.nan)
-        counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
-        n, a, c, b, d = map(int, counts)
-        rmst_diff = _diff(cell, "capped")
-        (rmst_lo,), (rmst_hi,) = bootstrap_mean_ci(rmst_diff, rng_for(f"rmst|{label}"))
+    for values, diff, rmst_mean, (n, a, c, b, d), both_solved, rmst_interval in cells:
+        lo, hi = both_solved.result()
+        (rmst_lo,), (rmst_hi,) = rmst_interval.result()
+        mean = diff.mean(axis=0) if a else np.full(len(MEANS), np.nan)
         rows.append(
             [*values, n, a, c, b, d, *np.column_stack([mean, lo, hi]).ravel()]
             + [*newcombe_paired_interval(a, b, c, d), mcnemar_exact_p(b, c)]
-            + [rmst_diff.mean(), rmst_lo, rmst_hi]
+            + [rmst_mean, rmst_lo, rmst_hi]
         )
     return ordered(pd.DataFrame(rows, columns=[*keys, *PAIRED_COLUMNS]), keys)
 
