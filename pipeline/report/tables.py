@@ -97,16 +97,20 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     measured = list(dict.fromkeys([*(m.name for m in summarised()), "success", "steps"]))
     measured.append("max_steps")
     used = dict.fromkeys([*keys, "seed", "trial_key", *measured])
+    frame = canonical(trials[list(used)])
+    column = {c: frame[c].to_numpy() for c in measured}
+    means = frame[[m.name for m in MEANS]].to_numpy(dtype=float)
     cells = []
     with bootstraps() as interval:
-        for values, cell in canonical(trials[list(used)]).groupby(keys, sort=False)[measured]:
+        for values, rows in _cells(frame, keys):
             label = _label("summary", keys, values)
-            steps, success, tau = cell["steps"], cell["success"], _max_steps(cell)
-            won = cell[[m.name for m in MEANS]].to_numpy(dtype=float)[success.to_numpy()]
-            won = np.asfortranarray(won)  # as .loc gave it: its mean's sums are pairwise
+            steps, success = column["steps"][rows], column["success"][rows].astype(bool)
+            tau = _max_steps(column["max_steps"][rows])
+            won = np.asfortranarray(means[rows[success]])  # as .loc gave it: pairwise sums
             capped = capped_times(steps, success, tau)
+            rates = _rates({m.name: column[m.name][rows] for m in RATES})
             cells.append(
-                (values, len(cell), _rates(cell), won, rmst_and_median(steps, success, tau))
+                (values, len(rows), rates, won, rmst_and_median(steps, success, tau))
                 + (interval(won, label), interval(capped, f"rmst|{label}"))
             )
     rows = []
@@ -122,15 +126,15 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     return ordered(pd.DataFrame(rows, columns=[*keys, *SUMMARY_COLUMNS]), keys)
 
 
-def _rates(cell: pd.DataFrame) -> dict:
-    """{name: (k, k / n, Wilson lo, hi)} per rate metric of the cell's n trials; blank
-    when a trial lacks the metric (stored before it existed)."""
+def _rates(cell: dict) -> dict:
+    """{name: (k, k / n, Wilson lo, hi)} per rate metric of the cell's n trials (an array
+    per metric); blank when a trial lacks the metric (stored before it existed)."""
     summaries = {}
     for m in RATES:
-        if cell[m.name].isna().any():
+        if pd.isna(cell[m.name]).any():
             summaries[m.name] = (np.nan,) * 4
             continue
-        n, k = len(cell), int(cell[m.name].sum())
+        n, k = len(cell[m.name]), int(cell[m.name].sum())
         summaries[m.name] = (k, k / n, *wilson_interval(k, n))
     return summaries
 
@@ -148,10 +152,19 @@ def _over_successes(won: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> dict:
     return summaries
 
 
-def _max_steps(cell: pd.DataFrame) -> float:
+def _max_steps(max_steps: np.ndarray) -> float:
     """The cell's censoring time tau (max_steps is a parameter, so one value per cell)."""
-    (tau,) = cell["max_steps"].unique()
+    (tau,) = np.unique(max_steps)
     return float(tau)
+
+
+def _cells(frame: pd.DataFrame, keys: list[str]):
+    """(key values, row positions) per cell, as ``frame.groupby(keys, sort=False)`` gives
+    them, without making a frame per cell."""
+    groups = frame.groupby(keys, sort=False)
+    sizes = groups.size()
+    rows = np.argsort(groups.ngroup().to_numpy(), kind="stable")  # NaN (in no cell) last
+    return zip(sizes.index, np.split(rows, np.cumsum(sizes.to_numpy()))[:-1], strict=True)
 
 
 def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
