@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
 
 from pipeline.report import figures, gallery, page, readings
 from pipeline.report import sensitivity as sensitivity_section
@@ -26,7 +25,7 @@ from pipeline.report.select import (
 )
 from pipeline.report.studies import studies
 from pipeline.report.survival import km_curves
-from pipeline.report.tables import ordered, paired, summarise, varying_params
+from pipeline.report.tables import fixed_width, ordered, paired, summarise, varying_params
 from pipeline.report.trajectories import replay
 from pipeline.store import trials_root
 from shepherding import PATTERNS
@@ -104,20 +103,15 @@ def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
 
 
 def keys_digest(keys: pd.Series) -> str:
-    """SHA-256 of the keys sorted and joined by newlines. Keys all of one length without
-    NUL bytes (the store's) are sorted as fixed-width bytes: the same order (UTF-8's is
-    code-point order), 5x quicker than sorting 10^6 Python strings."""
-    array = pa.array(keys, pa.large_string())
-    array = array.combine_chunks() if isinstance(array, pa.ChunkedArray) else array
-    if len(array) and array.null_count == 0:
-        ends = np.frombuffer(array.buffers()[1], np.int64)[array.offset :][: len(array) + 1]
-        data = np.frombuffer(array.buffers()[2], np.uint8)[ends[0] : ends[-1]]
-        width = int(ends[1] - ends[0])
-        if width and (np.diff(ends) == width).all() and data.all():
-            rows = np.full((len(array), width + 1), ord("\n"), np.uint8)
-            rows[:, :width] = np.sort(data.view(f"S{width}")).view(np.uint8).reshape(-1, width)
-            return hashlib.sha256(rows.tobytes()[:-1]).hexdigest()
-    return hashlib.sha256("\n".join(sorted(keys)).encode()).hexdigest()
+    """SHA-256 of the keys sorted and joined by newlines; sorted as bytes of one width
+    when they allow it (:func:`fixed_width`): 0.4 s instead of 1.9 s on 10^6 keys."""
+    fixed = fixed_width(keys)
+    if fixed is None:
+        return hashlib.sha256("\n".join(sorted(keys)).encode()).hexdigest()
+    width = fixed.dtype.itemsize
+    rows = np.full((len(fixed), width + 1), ord("\n"), np.uint8)
+    rows[:, :width] = np.sort(fixed).view(np.uint8).reshape(-1, width)
+    return hashlib.sha256(rows.tobytes()[:-1]).hexdigest()
 
 
 def in_words(shown: pd.DataFrame) -> str:
