@@ -8,11 +8,16 @@ come out the same to the byte.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
+import pandas as pd
 import pytest
 
 from pipeline import store
 from pipeline.report import cli
+from pipeline.report.build import keys_digest
+from pipeline.report.tables import canonical
 from tests.test_report import synthetic_row
 
 ALGOS = ("proposed", "fat", "ots")
@@ -58,3 +63,27 @@ def test_shuffled_store_rows_give_the_same_tables_byte_for_byte(
     for permutation_seed in (1, 2):
         out = tmp_path / f"shuffled-{permutation_seed}"
         assert _tables(varied_store, out, monkeypatch, capsys, permutation_seed) == reference
+
+
+@pytest.mark.parametrize(
+    "keys",
+    [
+        ["b2", "a9", "b1", "zz", "é", "ä", "Z0"],  # one UTF-8 length (2): sorted as bytes
+        ["b", "ab", "", "é", "e2", "a\0"],  # lengths differ, or a NUL: as strings
+    ],
+)
+def test_canonical_order_and_key_digest_are_their_plain_definitions(keys):
+    rng = np.random.default_rng(3)
+    n = 200
+    trials = pd.DataFrame(
+        {
+            "seed": rng.integers(0, 4, n),  # many ties, and keys repeat: the sort must be stable
+            "trial_key": pd.array(rng.choice(keys, n), dtype="str"),
+            "row": np.arange(n),
+        }
+    )
+    plain = trials.sort_values(["seed", "trial_key"], kind="stable")
+    assert canonical(trials).equals(plain)
+    for part in (trials, trials.iloc[7:150]):  # an array with an offset too
+        joined = "\n".join(sorted(part["trial_key"])).encode()
+        assert keys_digest(part["trial_key"]) == hashlib.sha256(joined).hexdigest()
