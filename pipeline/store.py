@@ -37,6 +37,7 @@ import threading
 import time
 import warnings
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import NamedTuple
 
@@ -667,13 +668,18 @@ def read_trials(results_dir) -> tuple:
     M (rows by partition, seed, key), and the damaged files that were skipped. Every
     file is read in full with page checksums verified; each damaged, misplaced or
     foreign file is named in a warning."""
-    tables, damaged = [], []
-    for folder in partitions(results_dir):
+
+    def read(folder: Path) -> tuple[Scan, pa.Table]:
         scan = scan_partition(results_dir, folder)
-        tables.append(_with_partition(scan.table, partition_of(results_dir, folder)))
-        damaged += scan.damaged
-        for message in problems(scan):
-            warnings.warn(message, stacklevel=2)
+        return scan, _with_partition(scan.table, partition_of(results_dir, folder))
+
+    tables, damaged = [], []
+    with ThreadPoolExecutor(os.cpu_count()) as pool:  # Arrow reads without the GIL
+        for scan, table in pool.map(read, partitions(results_dir)):  # in folder order
+            tables.append(table)
+            damaged += scan.damaged
+            for message in problems(scan):
+                warnings.warn(message, stacklevel=2)
     schema = pa.schema(list(PARTITIONING.schema) + list(FILE_SCHEMA))
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     return table.to_pandas(), damaged
