@@ -194,8 +194,8 @@ def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
     match = ["pattern", "M", "model_version", *other, "seed"]
     measures = [*own, "success", *(m.name for m in MEANS), "capped"]
     capped = capped_times(trials["steps"], trials["success"], trials["max_steps"])
-    trials = trials.assign(capped=capped)
-    prop = trials[trials["algo"] == reference][match + measures]
+    trials = trials[["algo", *match, *measures[:-1]]].assign(capped=capped)  # then rows:
+    prop = trials[trials["algo"] == reference][match + measures]  # not 50 columns' rows
     base = trials[trials["algo"] != reference][["algo", *match, *measures]]
     keys = ["baseline", "pattern", "M", "model_version", *other]
     for column in own:
