@@ -80,7 +80,11 @@ def bootstraps():
     run on THREADS threads while the caller goes on (the resampling loop releases the
     GIL; each interval has its own generator, so the threads change no value)."""
     with ThreadPoolExecutor(THREADS) as pool:
-        yield lambda values, key: pool.submit(_bootstrap, values, key)
+        try:
+            yield lambda values, key: pool.submit(_bootstrap, values, key)
+        except BaseException:  # interrupted, say: the queued intervals are not computed
+            pool.shutdown(cancel_futures=True)
+            raise
 
 
 def _bootstrap(values, key: str) -> tuple[np.ndarray, np.ndarray]:
