@@ -7,6 +7,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from pipeline.report import figures, gallery, page, readings
@@ -24,7 +25,7 @@ from pipeline.report.select import (
 )
 from pipeline.report.studies import studies
 from pipeline.report.survival import km_curves
-from pipeline.report.tables import ordered, paired, summarise, varying_params
+from pipeline.report.tables import fixed_width, ordered, paired, summarise, varying_params
 from pipeline.report.trajectories import replay
 from pipeline.store import trials_root
 from shepherding import PATTERNS
@@ -45,9 +46,7 @@ def build(trials: pd.DataFrame, damaged: list[Path], options, progress) -> None:
         "results_dir": str(trials_root(options.results_dir)),
         "filter": options.filter_text(),
         "n_trials": len(trials),
-        "trial_keys_sha256": hashlib.sha256(
-            "\n".join(sorted(trials["trial_key"])).encode()
-        ).hexdigest(),
+        "trial_keys_sha256": keys_digest(trials["trial_key"]),
         "damaged_files_skipped": len(damaged),
     }
     with report_output(options.out_dir, covers) as out:
@@ -103,6 +102,18 @@ def _build(trials, damaged, options, progress, out: ReportOutput) -> None:
     out.write_text("index.html", page.render(info, summary, pairs, list(out.names), clips))
 
 
+def keys_digest(keys: pd.Series) -> str:
+    """SHA-256 of the keys sorted and joined by newlines; sorted as bytes of one width
+    when they allow it (:func:`fixed_width`): 0.4 s instead of 1.9 s on 10^6 keys."""
+    fixed = fixed_width(keys)
+    if fixed is None:
+        return hashlib.sha256("\n".join(sorted(keys)).encode()).hexdigest()
+    width = fixed.dtype.itemsize
+    rows = np.full((len(fixed), width + 1), ord("\n"), np.uint8)
+    rows[:, :width] = np.sort(fixed).view(np.uint8).reshape(-1, width)
+    return hashlib.sha256(rows.tobytes()[:-1]).hexdigest()
+
+
 def in_words(shown: pd.DataFrame) -> str:
     """The figure setting of ``shown`` trials as a sentence for a figure's title."""
     words = departures(shown)
@@ -140,8 +151,9 @@ def _fig1(trials, shown, requested, out: ReportOutput, progress) -> str:
                 "yes" if rep.matches else "**no**",
             ]
         )
-    patterns = [p for p in PATTERNS if p in set(trials["pattern"])]
-    algos = order(trials["algo"])
+    stored = set(trials["pattern"].unique())  # not set(column): 10^6 strings took 4 s
+    patterns = [p for p in PATTERNS if p in stored]
+    algos = order(trials["algo"].unique())
     figures.fig1_trajectories(replays, patterns, algos, M, out.path("fig1_trajectories.png"))
     columns = ["algo", "pattern", "M", "seed", "stored steps", "re-run steps", "reproduced"]
     table = ordered(pd.DataFrame(rows, columns=columns), ["pattern", "algo"])

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from pipeline.report.matched import mcnemar_exact_p, newcombe_paired_interval
-from pipeline.report.stats import bootstrap_mean_ci, rng_for, wilson_interval
-from pipeline.report.survival import capped_times, rmst_summary
+from pipeline.report.stats import bootstraps, wilson_interval
+from pipeline.report.survival import capped_times, rmst_and_median
 from pipeline.trial_rows import param_columns
 from shepherding import ALGORITHMS, Params
 from shepherding.algorithms import BASELINE, UNREAD_VALUES
@@ -79,8 +80,14 @@ PAIRED_COLUMNS = BOTH_SOLVED_COLUMNS + ALL_SEEDS_COLUMNS
 
 
 def varying_params(trials: pd.DataFrame) -> list[str]:
-    """Parameter columns taking more than one value among ``trials``."""
-    return [c for c in PARAM_COLUMNS if trials[c].nunique() > 1]
+    """Parameter columns taking more than one value among ``trials`` (NaN aside, as
+    ``nunique() > 1``; a comparison with the first value, 4x quicker than hashing all)."""
+    return [c for c in PARAM_COLUMNS if _varies(trials[c])]
+
+
+def _varies(column: pd.Series) -> bool:
+    values = column.dropna()
+    return len(values) > 1 and bool((values != values.iloc[0]).any())
 
 
 def cell_columns(trials: pd.DataFrame) -> list[str]:
@@ -97,42 +104,52 @@ def summarise(trials: pd.DataFrame) -> pd.DataFrame:
     measured = list(dict.fromkeys([*(m.name for m in summarised()), "success", "steps"]))
     measured.append("max_steps")
     used = dict.fromkeys([*keys, "seed", "trial_key", *measured])
+    frame = canonical(trials[list(used)])
+    column = {c: frame[c].to_numpy() for c in measured}
+    means = frame[[m.name for m in MEANS]].to_numpy(dtype=float)
+    cells = []
+    with bootstraps() as interval:
+        for values, rows in _cells(frame, keys):
+            label = _label("summary", keys, values)
+            steps, success = column["steps"][rows], column["success"][rows].astype(bool)
+            tau = _max_steps(column["max_steps"][rows])
+            won = np.asfortranarray(means[rows[success]])  # as .loc gave it: pairwise sums
+            capped = capped_times(steps, success, tau)
+            rates = _rates({m.name: column[m.name][rows] for m in RATES})
+            cells.append(
+                (values, len(rows), rates, won, rmst_and_median(steps, success, tau))
+                + (interval(won, label), interval(capped, f"rmst|{label}"))
+            )
     rows = []
-    cells = canonical(trials[list(used)]).groupby(keys, sort=False)
-    for values, cell in cells[measured]:
-        label = _label("summary", keys, values)
-        summaries = {**_rates(cell), **_over_successes(cell, label)}
+    for values, n, rates, won, (rmst, median), over, rmst_interval in cells:
+        summaries = {**rates, **_over_successes(won, *over.result())}
+        (lo,), (hi,) = rmst_interval.result()
         success_ci = summaries["success"][-2:]
-        rmst, lo, hi, median = rmst_summary(
-            cell["steps"], cell["success"], _max_steps(cell), rng_for(f"rmst|{label}")
-        )
         halfwidths = ((success_ci[1] - success_ci[0]) / 2, (hi - lo) / 2 / rmst)
         rows.append(
-            [*values, len(cell), *(v for m in summarised() for v in summaries[m.name])]
+            [*values, n, *(v for m in summarised() for v in summaries[m.name])]
             + [rmst, lo, hi, median, *halfwidths]
         )
     return ordered(pd.DataFrame(rows, columns=[*keys, *SUMMARY_COLUMNS]), keys)
 
 
-def _rates(cell: pd.DataFrame) -> dict:
-    """{name: (k, k / n, Wilson lo, hi)} per rate metric of the cell's n trials; blank
-    when a trial lacks the metric (stored before it existed)."""
+def _rates(cell: dict) -> dict:
+    """{name: (k, k / n, Wilson lo, hi)} per rate metric of the cell's n trials (an array
+    per metric); blank when a trial lacks the metric (stored before it existed)."""
     summaries = {}
     for m in RATES:
-        if cell[m.name].isna().any():
+        if pd.isna(cell[m.name]).any():
             summaries[m.name] = (np.nan,) * 4
             continue
-        n, k = len(cell), int(cell[m.name].sum())
+        n, k = len(cell[m.name]), int(cell[m.name].sum())
         summaries[m.name] = (k, k / n, *wilson_interval(k, n))
     return summaries
 
 
-def _over_successes(cell: pd.DataFrame, label: str) -> dict:
-    """{name: (mean, lo, hi[, median])} per mean metric, over the cell's successful
-    trials, all metrics from one bootstrap resample of those trials; blank where a trial
-    lacks the metric."""
-    won = cell.loc[cell["success"], [m.name for m in MEANS]].to_numpy(dtype=float)
-    lo, hi = bootstrap_mean_ci(won, rng_for(label))
+def _over_successes(won: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> dict:
+    """{name: (mean, lo, hi[, median])} per mean metric over the cell's successful trials
+    ``won`` [n, k], the bootstrap interval (lo, hi) from one resample of those trials;
+    blank where a trial lacks the metric."""
     mean = won.mean(axis=0) if len(won) else np.full(len(MEANS), np.nan)
     summaries = {}
     for i, m in enumerate(MEANS):
@@ -142,10 +159,19 @@ def _over_successes(cell: pd.DataFrame, label: str) -> dict:
     return summaries
 
 
-def _max_steps(cell: pd.DataFrame) -> float:
+def _max_steps(max_steps: np.ndarray) -> float:
     """The cell's censoring time tau (max_steps is a parameter, so one value per cell)."""
-    (tau,) = cell["max_steps"].unique()
+    (tau,) = np.unique(max_steps)
     return float(tau)
+
+
+def _cells(frame: pd.DataFrame, keys: list[str]):
+    """(key values, row positions) per cell, as ``frame.groupby(keys, sort=False)`` gives
+    them, without making a frame per cell."""
+    groups = frame.groupby(keys, sort=False)
+    sizes = groups.size()
+    rows = np.argsort(groups.ngroup().to_numpy(), kind="stable")  # NaN (in no cell) last
+    return zip(sizes.index, np.split(rows, np.cumsum(sizes.to_numpy()))[:-1], strict=True)
 
 
 def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
@@ -168,8 +194,8 @@ def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
     match = ["pattern", "M", "model_version", *other, "seed"]
     measures = [*own, "success", *(m.name for m in MEANS), "capped"]
     capped = capped_times(trials["steps"], trials["success"], trials["max_steps"])
-    trials = trials.assign(capped=capped)
-    prop = trials[trials["algo"] == reference][match + measures]
+    trials = trials[["algo", *match, *measures[:-1]]].assign(capped=capped)  # then rows:
+    prop = trials[trials["algo"] == reference][match + measures]  # not 50 columns' rows
     base = trials[trials["algo"] != reference][["algo", *match, *measures]]
     keys = ["baseline", "pattern", "M", "model_version", *other]
     for column in own:
@@ -180,22 +206,28 @@ def paired(trials: pd.DataFrame, reference: str = BASELINE) -> pd.DataFrame:
     both = base.rename(columns={"algo": "baseline"}).merge(
         prop, on=match, suffixes=("_baseline", "_proposed")
     )
+    cells = []
+    with bootstraps() as interval:
+        for values, cell in both.sort_values("seed", kind="stable").groupby(keys, sort=False):
+            sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
+            ok = sb & sp
+            diff = np.column_stack([_diff(cell, m.name) for m in MEANS])[ok]
+            rmst_diff = _diff(cell, "capped")
+            label = _label("paired", keys, values)
+            counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
+            cells.append(
+                (values, diff, rmst_diff.mean(), tuple(map(int, counts)))
+                + (interval(diff, label), interval(rmst_diff, f"rmst|{label}"))
+            )
     rows = []
-    for values, cell in both.sort_values("seed", kind="stable").groupby(keys, sort=False):
-        sb, sp = cell["success_baseline"].to_numpy(), cell["success_proposed"].to_numpy()
-        ok = sb & sp
-        diff = np.column_stack([_diff(cell, m.name) for m in MEANS])[ok]
-        label = _label("paired", keys, values)
-        lo, hi = bootstrap_mean_ci(diff, rng_for(label))
-        mean = diff.mean(axis=0) if ok.any() else np.full(len(MEANS), np.nan)
-        counts = (len(cell), ok.sum(), (sp & ~sb).sum(), (sb & ~sp).sum(), (~sb & ~sp).sum())
-        n, a, c, b, d = map(int, counts)
-        rmst_diff = _diff(cell, "capped")
-        (rmst_lo,), (rmst_hi,) = bootstrap_mean_ci(rmst_diff, rng_for(f"rmst|{label}"))
+    for values, diff, rmst_mean, (n, a, c, b, d), both_solved, rmst_interval in cells:
+        lo, hi = both_solved.result()
+        (rmst_lo,), (rmst_hi,) = rmst_interval.result()
+        mean = diff.mean(axis=0) if a else np.full(len(MEANS), np.nan)
         rows.append(
             [*values, n, a, c, b, d, *np.column_stack([mean, lo, hi]).ravel()]
             + [*newcombe_paired_interval(a, b, c, d), mcnemar_exact_p(b, c)]
-            + [rmst_diff.mean(), rmst_lo, rmst_hi]
+            + [rmst_mean, rmst_lo, rmst_hi]
         )
     return ordered(pd.DataFrame(rows, columns=[*keys, *PAIRED_COLUMNS]), keys)
 
@@ -204,7 +236,27 @@ def canonical(trials: pd.DataFrame) -> pd.DataFrame:
     """``trials`` in a canonical order (by seed, then trial key), so that every resample,
     mean and sum of a cell sees its rows in the same order whatever order the store
     returned them in: the report is then the same to the byte."""
-    return trials.sort_values(["seed", "trial_key"], kind="stable")
+    keys = fixed_width(trials["trial_key"])
+    if keys is None:
+        return trials.sort_values(["seed", "trial_key"], kind="stable")
+    rows = np.argsort(keys, kind="stable")  # then by seed, stable: the same order
+    return trials.iloc[rows[np.argsort(trials["seed"].to_numpy()[rows], kind="stable")]]
+
+
+def fixed_width(strings: pd.Series) -> np.ndarray | None:
+    """``strings`` as bytes of one width ("S<width>") when all have the same UTF-8 length
+    and no NUL (the store's keys): sorted, they are then in the strings' order (UTF-8's
+    is code-point order), 5x quicker than Python strings. Else None."""
+    array = pa.array(strings, pa.large_string())
+    array = array.combine_chunks() if isinstance(array, pa.ChunkedArray) else array
+    if not len(array) or array.null_count:
+        return None
+    ends = np.frombuffer(array.buffers()[1], np.int64)[array.offset :][: len(array) + 1]
+    width = int(ends[1] - ends[0])
+    if not width or (np.diff(ends) != width).any():
+        return None
+    data = np.frombuffer(array.buffers()[2], np.uint8)[ends[0] : ends[-1]]
+    return data.view(f"S{width}") if data.all() else None
 
 
 def _diff(cell: pd.DataFrame, measure: str) -> np.ndarray:
