@@ -34,11 +34,13 @@ TARGET_S, LARGE_TARGET_S, LARGE_TARGET_GB = 10.0, 30.0, 4.0
 
 def timed(command: list[str], code: Path | None = None) -> tuple[float, float, float]:
     """(wall seconds, peak RSS GB, CPU seconds) of ``command``, run with the code in
-    ``code`` if given (CPU time says more than wall time on a loaded machine)."""
+    ``code`` if given (CPU time says more than wall time on a loaded machine). From
+    ``code`` itself: ``python -m`` puts the working folder ahead of PYTHONPATH, so run
+    from another checkout it would time that one's code."""
     env = {**os.environ, "PYTHONPATH": str(code)} if code else None
     start = time.perf_counter()
     proc = subprocess.Popen(
-        command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, cwd=code
     )
     err = proc.stderr.read()
     _, status, usage = os.wait4(proc.pid, 0)
@@ -116,7 +118,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
     if args.store:
-        large_report(args.store, args.trials, args.before)
+        large_report(args.store.absolute(), args.trials, args.before)
     else:
         sweep_report(args.results)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
