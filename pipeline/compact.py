@@ -236,7 +236,8 @@ def _merge(results_dir, folder: Path) -> Compaction:
         path.unlink(missing_ok=True)
         store.WRITTEN.forget(path)
         _unlink_index(path)
-        _INDEXED.pop(path, None), _ROWS.pop(path, None)
+        _INDEXED.pop(path, None)
+        _ROWS.pop(path, None)
     journal.unlink()
     for (_, final), keys in zip(outputs, chunks, strict=True):
         if store.index_file(results_dir, folder / final, keys):

@@ -241,11 +241,12 @@ def _parse_each_config_file_once() -> None:
     about 280 parses in a 16-job sweep, a fifth of a warm sweep's time. Each file's
     text is parsed once: ``OmegaConf.load`` of an open file keeps what YAML gave for
     that text and builds each config from a copy of it (the same config, as the text
-    is the same)."""
+    is the same). Patched once, however often :func:`main` runs in one process."""
     from omegaconf._utils import get_yaml_loader
 
-    load, parsed = OmegaConf.load, {}
+    load, parsed = getattr(OmegaConf.load, "__wrapped__", OmegaConf.load), {}
 
+    @functools.wraps(load)
     def load_once(file_):
         if not hasattr(file_, "read"):
             return load(file_)

@@ -10,8 +10,8 @@ import pytest
 from scipy.stats import binomtest
 
 from pipeline.report.matched import mcnemar_exact_p, newcombe_paired_interval
-from pipeline.report.stats import rng_for
-from pipeline.report.survival import capped_times, km_curve, median_time, rmst, rmst_summary
+from pipeline.report.stats import bootstrap_mean_ci, rng_for
+from pipeline.report.survival import capped_times, km_curve, rmst_and_median
 from pipeline.report.tables import DIFF_RMST, DIFF_SUCCESS, paired, summarise
 from tests.test_report import TRIALS, synthetic_row
 
@@ -35,8 +35,9 @@ def test_km_curve_and_greenwood_log_log_band_by_hand():
 
 def test_rmst_is_the_area_under_the_curve_by_hand():
     # 100 * 1 + 100 * 0.75 + 100 * 0.5 + 2700 * 0.25 = 900 = mean(100, 200, 300, 3000)
-    assert rmst(STEPS, WON, TAU) == pytest.approx(900.0)
-    assert median_time(STEPS, WON, TAU) == 200  # the first step with S <= 1/2
+    area, median = rmst_and_median(STEPS, WON, TAU)
+    assert area == pytest.approx(900.0)
+    assert median == 200  # the first step with S <= 1/2
 
 
 def test_rmst_equals_the_mean_of_capped_times_and_the_plain_mean_without_failures():
@@ -44,23 +45,30 @@ def test_rmst_equals_the_mean_of_capped_times_and_the_plain_mean_without_failure
     steps = rng.integers(50, TAU, size=40)
     won = rng.random(40) < 0.6
     steps[~won] = TAU
-    assert rmst(steps, won, TAU) == pytest.approx(capped_times(steps, won, TAU).mean())
+    assert rmst_and_median(steps, won, TAU)[0] == pytest.approx(
+        capped_times(steps, won, TAU).mean()
+    )
     all_won = np.ones(40, bool)
-    assert rmst(steps, all_won, TAU) == pytest.approx(steps.mean())
+    assert rmst_and_median(steps, all_won, TAU)[0] == pytest.approx(steps.mean())
 
 
 def test_no_success_and_no_median():
-    assert rmst([TAU] * 3, [False] * 3, TAU) == TAU
-    assert math.isnan(median_time([TAU] * 3, [False] * 3, TAU))
-    assert math.isnan(median_time([100, TAU, TAU], [True, False, False], TAU))  # S stays 2/3
+    area, median = rmst_and_median([TAU] * 3, [False] * 3, TAU)
+    assert area == TAU and math.isnan(median)
+    assert math.isnan(rmst_and_median([100, TAU, TAU], [True, False, False], TAU)[1])  # S: 2/3
     curve = km_curve([TAU] * 3, [False] * 3, TAU)
     assert curve.s.tolist() == [1, 1] and curve.lo.tolist() == [1, 1]
 
 
 def test_rmst_interval_is_reproducible_and_brackets_the_estimate():
-    a = rmst_summary(STEPS * 5, WON * 5, TAU, rng_for("cell"))
-    assert a == rmst_summary(STEPS * 5, WON * 5, TAU, rng_for("cell"))
-    assert a[1] < a[0] < a[2] and a[0] == pytest.approx(900.0) and a[3] == 200
+    """The summary's RMST interval: the bootstrap of the capped times (the RMST is their
+    mean), seeded from the cell's label."""
+    capped = capped_times(STEPS * 5, WON * 5, TAU)
+    (lo,), (hi,) = bootstrap_mean_ci(capped, rng_for("cell"))
+    (again_lo,), (again_hi,) = bootstrap_mean_ci(capped, rng_for("cell"))
+    assert (lo, hi) == (again_lo, again_hi)
+    area, median = rmst_and_median(STEPS * 5, WON * 5, TAU)
+    assert lo < area < hi and area == pytest.approx(900.0) and median == 200
 
 
 def test_newcombe_without_correlation_by_hand():

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import CensoredData, ecdf
 
-from pipeline.report.stats import LEVEL, bootstrap_mean_ci
+from pipeline.report.stats import LEVEL
 
 
 @dataclass(frozen=True)
@@ -64,40 +64,17 @@ def km_curve(steps, success, max_steps: float, level: float = LEVEL) -> Survival
     return SurvivalCurve(t, *(np.append(v, v[-1]) for v in values))
 
 
-def rmst(steps, success, max_steps: float) -> float:
-    """Area under the Kaplan-Meier curve from 0 to max_steps."""
-    return _area(_fit(steps, success, max_steps), max_steps)
-
-
-def _area(sf, max_steps: float) -> float:
+def rmst_and_median(steps, success, max_steps: float) -> tuple[float, float]:
+    """(RMST, median time) of one cell from one Kaplan-Meier fit: the area under the
+    curve from 0 to max_steps, and the first step at which S(t) <= 1/2 (NaN when fewer
+    than half the trials succeed by max_steps: the median is then not reached)."""
+    sf = _fit(steps, success, max_steps)
     inside = sf.quantiles < max_steps
     t = np.concatenate([[0.0], sf.quantiles[inside], [max_steps]])
     s = np.concatenate([[1.0], sf.probabilities[inside]])
-    return float(np.sum(s * np.diff(t)))
-
-
-def median_time(steps, success, max_steps: float) -> float:
-    """The first step at which S(t) <= 1/2, or NaN when fewer than half the trials succeed
-    by max_steps (the median is then not reached)."""
-    return _median(_fit(steps, success, max_steps))
-
-
-def _median(sf) -> float:
     reached = sf.probabilities <= 0.5
-    return float(sf.quantiles[reached][0]) if reached.any() else np.nan
-
-
-def rmst_summary(steps, success, max_steps: float, rng: np.random.Generator) -> tuple:
-    """(rmst, lo, hi, median time) of one cell, rows already in canonical order."""
-    lo, hi = bootstrap_mean_ci(capped_times(steps, success, max_steps), rng)
-    area, median = rmst_and_median(steps, success, max_steps)
-    return area, lo[0], hi[0], median
-
-
-def rmst_and_median(steps, success, max_steps: float) -> tuple[float, float]:
-    """(rmst, median_time) of one cell, from one Kaplan-Meier fit."""
-    sf = _fit(steps, success, max_steps)
-    return _area(sf, max_steps), _median(sf)
+    median = float(sf.quantiles[reached][0]) if reached.any() else np.nan
+    return float(np.sum(s * np.diff(t))), median
 
 
 def km_curves(trials) -> dict:
