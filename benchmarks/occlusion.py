@@ -24,7 +24,9 @@ import numpy as np
 from numba import njit
 
 import shepherding.kernel as kernel
-from shepherding import Params, initial_state
+from shepherding import Params, initial_state, kernel_cache
+
+kernel_cache.install(__file__)  # its replays inline kernel code: stamped with the kernel
 
 REPEATS, ROUNDS = 3, 5
 

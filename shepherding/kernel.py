@@ -33,11 +33,14 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from shepherding import kernel_cache
 from shepherding.algorithms import TARGET_RULES, lookup
 from shepherding.choices import check_trial
 from shepherding.kernel_grid import GRID_MIN_N, grid_pair_sums, grid_work, subtract4
 from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
+
+kernel_cache.install()  # before the decorators below
 
 # The model array pack_model makes: one slot per name, a Params field each (the goal
 # takes two). Every other Params field is read on the Python side only (PYTHON_ONLY).

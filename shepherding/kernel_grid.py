@@ -24,6 +24,10 @@ from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from shepherding import kernel_cache
+
+kernel_cache.install()  # before the decorators below
+
 # From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10,
 # bottom_left seed 0, us a step, all pairs / grid; issue 16, session 5): N = 50 10.0 /
 # 12.1, N = 75 16.4-17.1 / 17.5-17.7, N = 100 24.1-24.6 / 23.7-24.3 (ots_strombom's
