@@ -154,10 +154,9 @@ def _psi_scale(norm, r_floor):
 
 @njit(cache=True, error_model="numpy")
 def _mean(total, count):
-    """total / count, or 0 for an empty set (the paper's rule after Eq. 1)."""
-    if count > 0:
-        return total / count
-    return 0.0
+    """total / count, or 0 for an empty set (the paper's rule after Eq. 1). One
+    expression, which LLVM makes a select: loops of means vectorise."""
+    return total / count if count > 0 else 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -306,14 +305,15 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
                 rep[i, 1] += dy / scale
                 rep_count[i] += 1
     c1, c2, c3, c4 = model[C1], model[C2], model[C3], model[C4]
-    for i in range(N):
-        n, nl = count[i], rep_count[i]
-        for a in range(2):
-            u1 = -_mean(sep[i, a], n)
-            u2 = sign * _mean(ali[i, a], n)
-            u3 = _mean(coh[i, a], n)
-            u4 = -_mean(rep[i, a], nl)
-            move[i, a] = c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4
+    sums = _flat(sep), _flat(ali), _flat(coh), _flat(rep)
+    out = _flat(move)
+    for a in range(2 * N):  # x and y of sheep a // 2; no branch: the quotients vectorise
+        n, nl = count[a >> 1], rep_count[a >> 1]
+        u1 = -_mean(sums[0][a], n)
+        u2 = sign * _mean(sums[1][a], n)
+        u3 = _mean(sums[2][a], n)
+        u4 = -_mean(sums[3][a], nl)
+        out[a] = c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4
 
 
 # --------------------------------------------------------------------------- shepherds
@@ -576,7 +576,12 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
 @njit(cache=True, error_model="numpy", inline="always")
 def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
     """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4), of
-    shepherd k at (qx, qy), given distance[j] = |p_j - q_k| for every j."""
+    shepherd k at (qx, qy), given distance[j] = |p_j - q_k| for every j.
+
+    Every sheep's term goes into work's unit offsets (FAT-OCC's scratch, free again),
+    +0 for those outside the set, and the sums then run over all j in increasing j:
+    the same sums as over the set alone (a sum started at +0 is never -0, and x + 0 = x
+    for every other x), with the quotients taken in vector registers."""
     to_goal, seen, _, _, unit_x, unit_y, kept_list, kept, by_distance = work
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
@@ -586,17 +591,21 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
             n_seen += 0.0 < distance[j] < r_shepherd
         own = (to_goal, seen, distance, by_distance[k], unit_x, unit_y, kept_list, kept)
         occlusion_visible(sheep, qx, qy, n_seen, model[THETA], own)
-    sx, sy, n = 0.0, 0.0, 0
-    for j in range(N):
+    flat, n = _flat(sheep), 0
+    for j in range(N):  # every sheep's term, without a branch: the quotients vectorise
         d = distance[j]
-        if not (0.0 < d < r_shepherd):  # N'_k(t)
-            continue
-        if occluded and not kept[j]:
-            continue
-        scale = _psi_scale(d, r_floor)
-        sx += (sheep[j, 0] - qx) / scale
-        sy += (sheep[j, 1] - qy) / scale
-        n += 1
+        member = 0.0 < d < r_shepherd  # N'_k(t)
+        if occluded:
+            member = member and kept[j]
+        scale = d * d * d if d >= r_floor else d * (r_floor * r_floor)  # _psi_scale
+        px, py = (flat[2 * j] - qx) / scale, (flat[2 * j + 1] - qy) / scale
+        unit_x[j] = px if member else 0.0
+        unit_y[j] = py if member else 0.0
+        n += member
+    sx, sy = 0.0, 0.0
+    for j in range(N):  # in increasing j, as the reference
+        sx += unit_x[j]
+        sy += unit_y[j]
     return -_mean(sx, n), -_mean(sy, n)
 
 

@@ -9,9 +9,11 @@ sits in its own cell's list. The candidates j > i for sheep i are then the rest 
 list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
 adds every neighbour term in the reference's order, increasing partner index, and
 stays bit-equal to it. Below GRID_MIN_N sheep the kernel keeps its all-pairs loop.
-Compiled with ``cache=True``, no fastmath, no threads. Two small LLVM intrinsics do
-vector work numba does not emit by itself (8 candidates tested at once, a row of sums
-updated at once); each lane is the scalar code's own IEEE operation.
+Compiled with ``cache=True``, no fastmath, no threads. Three small LLVM intrinsics do
+vector work numba does not emit by itself (8 candidates tested at once, 8 near pairs'
+sqrt and quotients at once, a row of sums updated at once); each lane is the scalar
+code's own IEEE operation. Their arrays have 8 slots to spare, so a last, partial pass
+reads past the end safely (those lanes are masked out or never read).
 """
 
 from __future__ import annotations
@@ -61,10 +63,50 @@ def subtract4(typingctx, row, at, a0, a1, a2, a3):
 
 
 @intrinsic
+def _near_terms8(typingctx, near_x, near_y, near_d, psi_x, psi_y, m, r_floor):
+    """For the 8 near candidates in slots m .. m + 7: d = sqrt(d^2) into near_d, psi's
+    quotients (offset / (d d d), or / (d r_floor^2) below r_floor: _psi_scale) into psi_x,
+    psi_y and phi's (offset / d) into near_x, near_y. Each lane the scalar loop's own
+    IEEE operations, in the same order; one 8-lane pass even for a sheep with few near
+    partners, where the vectorised loop would run its scalar remainder. No bounds check
+    (the rows have 8 slots to spare)."""
+    doubles = ir.VectorType(ir.DoubleType(), 8)
+    lanes = ir.VectorType(ir.IntType(32), 8)
+
+    def codegen(context, builder, signature, args):
+        def slot(k):
+            data = context.make_array(signature.args[k])(context, builder, args[k]).data
+            return builder.bitcast(builder.gep(data, [args[5]]), doubles.as_pointer())
+
+        def splat(value):
+            empty = ir.Constant(doubles, ir.Undefined)
+            first = builder.insert_element(empty, value, lanes.element(0))
+            return builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * 8))
+
+        sqrt = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(doubles, [doubles]), "llvm.sqrt.v8f64"
+        )
+        x, y = builder.load(slot(0), align=8), builder.load(slot(1), align=8)
+        d = builder.call(sqrt, [builder.load(slot(2), align=8)])
+        r_floor = args[6]
+        cube = builder.fmul(builder.fmul(d, d), d)
+        below = builder.fmul(d, splat(builder.fmul(r_floor, r_floor)))
+        scale = builder.select(builder.fcmp_ordered(">=", d, splat(r_floor)), cube, below)
+        builder.store(d, slot(2), align=8)
+        builder.store(builder.fdiv(x, scale), slot(3), align=8)
+        builder.store(builder.fdiv(y, scale), slot(4), align=8)
+        builder.store(builder.fdiv(x, d), slot(0), align=8)
+        builder.store(builder.fdiv(y, d), slot(1), align=8)
+        return context.get_dummy_value()
+
+    return types.void(near_x, near_y, near_d, psi_x, psi_y, m, r_floor), codegen
+
+
+@intrinsic
 def _gather_near8(
-    typingctx, list_x, list_y, lists, m, xi, yi, reach2, near, near_x, near_y, near_d, n
+    typingctx, list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n
 ):
-    """Of the 8 candidates in slots m .. m + 7 of the grid's lists, those with
+    """Of the candidates in slots m .. min(m + 8, stop) - 1 of the grid's lists, those with
     |p_j - p_i|^2 < reach2 appended at n to near (index) and near_x, near_y, near_d
     (offset, squared distance) in slot order; returns the new count. One 8-lane pass
     (the same IEEE subtractions, products and sum per lane as the scalar form) and
@@ -86,36 +128,43 @@ def _gather_near8(
             at = builder.gep(data(k), [args[3]])
             return builder.load(builder.bitcast(at, vector.as_pointer()), align=8)
 
-        dx = builder.fsub(load(0, doubles), splat(args[4]))
-        dy = builder.fsub(load(1, doubles), splat(args[5]))
+        dx = builder.fsub(load(0, doubles), splat(args[5]))
+        dy = builder.fsub(load(1, doubles), splat(args[6]))
         d2 = builder.fadd(builder.fmul(dx, dx), builder.fmul(dy, dy))
-        within = builder.fcmp_ordered("<", d2, splat(args[6]))
-        for k, vector in zip((7, 8, 9, 10), (load(2, ints), dx, dy, d2), strict=True):
-            kind = "i64" if k == 7 else "f64"
+        left = builder.sub(args[4], args[3])  # slots left before stop
+        first = builder.insert_element(ir.Constant(ints, ir.Undefined), left, lanes.element(0))
+        in_range = builder.icmp_signed(
+            "<",
+            ir.Constant(ints, list(range(8))),
+            builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * 8)),
+        )
+        within = builder.and_(builder.fcmp_ordered("<", d2, splat(args[7])), in_range)
+        for k, vector in zip((8, 9, 10, 11), (load(2, ints), dx, dy, d2), strict=True):
+            kind = "i64" if k == 8 else "f64"
             signature_k = ir.FunctionType(
                 ir.VoidType(), [vector.type, vector.type.element.as_pointer(), within.type]
             )
             store = cgutils.get_or_insert_function(
                 builder.module, signature_k, "llvm.masked.compressstore.v8" + kind
             )
-            builder.call(store, [vector, builder.gep(data(k), [args[11]]), within])
+            builder.call(store, [vector, builder.gep(data(k), [args[12]]), within])
         popcount = cgutils.get_or_insert_function(
             builder.module, ir.FunctionType(ir.IntType(8), [ir.IntType(8)]), "llvm.ctpop.i8"
         )
         found = builder.call(popcount, [builder.bitcast(within, ir.IntType(8))])
-        return builder.add(args[11], builder.zext(found, ir.IntType(64)))
+        return builder.add(args[12], builder.zext(found, ir.IntType(64)))
 
-    arguments = (list_x, list_y, lists, m, xi, yi, reach2, near, near_x, near_y, near_d, n)
+    arguments = (list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n)
     return types.int64(*arguments), codegen
 
 
 def grid_work(N):
     """Scratch for :func:`grid_pair_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
-    list and one past the last [cells + 1], the lists [9 N], sheep per cell [cells],
-    each sheep's place in cell order [N], the listed sheep's positions [2, 9 N]), one
+    list and one past the last [cells + 1], the lists [9 N + 8], sheep per cell [cells],
+    each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]), one
     sheep's near partners (index [N]; offset x, y, then phi(offset) x, y; squared
-    distance, then distance; psi(offset) x, y [5, N]) and the sums in cell order (a
+    distance, then distance; psi(offset) x, y [5, N + 8]) and the sums in cell order (a
     row of 8 a sheep, then the headings: [10 N]). As few arrays as that: the tuple
     travels with every step, and each array in it costs reference counting even below
     GRID_MIN_N (5 more took 0.15-0.2 us a step, 4 %, at N = 50, M = 1)."""
@@ -124,12 +173,12 @@ def grid_work(N):
         np.empty(N, np.int64),
         np.empty(N, np.int64),
         np.empty(cells + 1, np.int64),
-        np.empty(9 * N, np.int64),
+        np.zeros(9 * N + 8, np.int64),
         np.empty(cells, np.int64),
         np.empty(N, np.int64),
-        np.empty((2, 9 * N)),
+        np.zeros((2, 9 * N + 8)),
     )
-    return grid, (np.empty(N, np.int64), np.empty((5, N))), np.empty(10 * N)
+    return grid, (np.empty(N, np.int64), np.zeros((5, N + 8))), np.empty(10 * N)
 
 
 @njit(cache=True, error_model="numpy")
@@ -213,12 +262,14 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     Each pair is visited once (i < j, i increasing) and reaches both sheep, so every
     sheep gets its terms in increasing partner index, the reference's order, and
     psi(-x) = -psi(x) exactly. Candidates come from the grid, their positions from its
-    lists (read in a row, 8 at a time); those with |p_j - p_i|^2 < reach2 (r^2 and a
-    hair) are gathered, their sqrt and quotients taken in one loop (which vectorises),
-    and the exact test on the distance decides. The sums build up from +0 in rows of 8
-    (sep, coh, ali, the count as a float, exact, and a spare) in cell order, so one
-    pair's writes to sheep j are two vector updates of one cache line and near sheep's
-    rows lie near each other. grid: from grid_work(N).
+    lists (read in a row, 8 at a time, the last pass masked at the list's end); those
+    with |p_j - p_i|^2 < reach2 (r^2 and a hair) are gathered, their sqrt and quotients
+    taken 8 at a time (a sheep's few near partners would otherwise go through the
+    scalar remainder of a vectorised loop), and the exact test on the distance decides.
+    The sums build up from +0 in rows of 8 (sep, coh, ali, the count as a float, exact,
+    and a spare) in cell order, so one pair's writes to sheep j are two vector updates
+    of one cache line and near sheep's rows lie near each other. grid: from
+    grid_work(N).
     """
     N = sheep.shape[0]
     build_grid(sheep, r, grid)
@@ -236,24 +287,12 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
         xi, yi = sheep[i, 0], sheep[i, 1]
         n_near = 0  # the candidates within reach2, gathered branch-free
         first, stop = later_partners(i, grid)
-        tail = first
-        while tail + 8 <= stop:
+        for m in range(first, stop, 8):  # 8 at a time, the last pass masked at stop
             n_near = _gather_near8(
-                list_x, list_y, lists, tail, xi, yi, reach2, near, near_x, near_y, near_d, n_near
+                list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n_near
             )
-            tail += 8
-        for m in range(tail, stop):  # the last few
-            dx, dy = list_x[m] - xi, list_y[m] - yi  # p_j - p_i
-            d2 = dx * dx + dy * dy
-            near[n_near], near_x[n_near], near_y[n_near] = lists[m], dx, dy
-            near_d[n_near] = d2
-            n_near += d2 < reach2
-        for m in range(n_near):
-            d = math.sqrt(near_d[m])
-            near_d[m] = d
-            scale = d * d * d if d >= r_floor else d * (r_floor * r_floor)  # _psi_scale
-            psi_x[m], psi_y[m] = near_x[m] / scale, near_y[m] / scale
-            near_x[m], near_y[m] = near_x[m] / d, near_y[m] / d
+        for m in range(0, n_near, 8):  # 8 at a time: lanes past n_near are scratch
+            _near_terms8(near_x, near_y, near_d, psi_x, psi_y, m, r_floor)
         q = place[i]
         a = 8 * q
         sep_x, sep_y, coh_x, coh_y = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
