@@ -197,22 +197,20 @@ def build_grid(sheep, r, grid):
         finite = finite and math.isfinite(x) and math.isfinite(y)
         x0, x1 = min(x0, x), max(x1, x)
         y0, y1 = min(y0, y), max(y1, y)
-    columns, rows, side = 1, 1, math.inf
+    columns, rows, per_side = 1, 1, 0.0
     if finite and math.isfinite(x1 - x0) and math.isfinite(y1 - y0):
-        side = r * CELL_MARGIN
+        per_side = 1.0 / (r * CELL_MARGIN)  # indices by products: no division per sheep
         # In floats, so a huge extent cannot overflow the integer cell counts.
-        while ((x1 - x0) / side + 1.0) * ((y1 - y0) / side + 1.0) > count.shape[0]:
-            side *= 2.0
-        columns, rows = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
+        while _cells_across(x1 - x0, per_side) * _cells_across(y1 - y0, per_side) > count.shape[0]:
+            per_side *= 0.5
+        columns, rows = int(_cells_across(x1 - x0, per_side)), int(_cells_across(y1 - y0, per_side))
     cells = columns * rows
     for c in range(cells):
         count[c] = 0
     for i in range(N):
-        c = 0
-        if cells > 1:
-            c = int((sheep[i, 0] - x0) / side) * rows + int((sheep[i, 1] - y0) / side)
-        cell_of[i] = c
-        count[c] += 1
+        a, b = _column_row(sheep[i, 0], sheep[i, 1], x0, y0, per_side, cells)
+        cell_of[i] = a * rows + b
+        count[a * rows + b] += 1
     total = 0
     for c in range(cells):  # count[c]: the first place of cell c, then one past its last
         count[c], total = total, total + count[c]
@@ -222,18 +220,18 @@ def build_grid(sheep, r, grid):
     for c in range(cells - 1, 0, -1):  # back to the sheep per cell
         count[c] -= count[c - 1]
     start[0] = 0
-    for c in range(cells):  # a cell's list: the sheep of the 3 x 3 block around it
-        a, b = divmod(c, rows)
-        size = 0
-        for a2 in range(max(a - 1, 0), min(a + 2, columns)):
-            for b2 in range(max(b - 1, 0), min(b + 2, rows)):
-                size += count[a2 * rows + b2]
-        start[c + 1] = start[c] + size
+    for a in range(columns):  # a cell's list: the sheep of the 3 x 3 block around it
+        for b in range(rows):
+            size = 0
+            for a2 in range(max(a - 1, 0), min(a + 2, columns)):
+                for b2 in range(max(b - 1, 0), min(b + 2, rows)):
+                    size += count[a2 * rows + b2]
+            start[a * rows + b + 1] = start[a * rows + b] + size
     for c in range(cells):
         count[c] = start[c]  # from here on: the next free slot of each list
     for j in range(N):
-        a, b = divmod(cell_of[j], rows)
         x, y = sheep[j, 0], sheep[j, 1]
+        a, b = _column_row(x, y, x0, y0, per_side, cells)
         for a2 in range(max(a - 1, 0), min(a + 2, columns)):
             for b2 in range(max(b - 1, 0), min(b + 2, rows)):
                 c = a2 * rows + b2
@@ -242,6 +240,23 @@ def build_grid(sheep, r, grid):
                     own_slot[j] = slot
                 lists[slot], list_x[slot], list_y[slot] = j, x, y
                 count[c] = slot + 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _cells_across(extent, per_side):
+    """How many cells (a float) span an extent: floor(extent per_side) + 1, the same
+    product as a cell's index (:func:`_column_row`), so the farthest sheep's is the last."""
+    return np.floor(extent * per_side) + 1.0  # a float: math.floor would be an int64
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _column_row(x, y, x0, y0, per_side, cells):
+    """The column and row of the cell holding (x, y), the grid's corner at (x0, y0)
+    (both 0 with a single cell, where x and y may not be finite). No divmod of a cell
+    number: an integer division takes tens of cycles."""
+    if cells == 1:
+        return 0, 0
+    return int((x - x0) * per_side), int((y - y0) * per_side)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
