@@ -138,9 +138,8 @@ def rule_codes(algorithm) -> tuple[int, ...]:
 def _phi(x, y):
     """phi(x) = x / |x|, phi(0) = 0 (Section 2)."""
     norm = math.sqrt(x * x + y * y)
-    if norm > 0.0:
-        return x / norm, y / norm
-    return 0.0, 0.0
+    inside = norm > 0.0  # two selects, not a branch: loops of phi vectorise
+    return (x / norm if inside else 0.0), (y / norm if inside else 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -252,8 +251,9 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     r, r_floor, sign = model[R], model[R_FLOOR], model[ALIGNMENT_SIGN]
     reach2 = r * r * _REACH_MARGIN
     prev, head = _flat(prev_move), _flat(heading)
-    for i in range(N):
+    for i in range(N):  # no branch (phi's test is a select): the quotients vectorise
         head[2 * i], head[2 * i + 1] = _phi(prev[2 * i], prev[2 * i + 1])
+    for i in range(N):
         rep[i, 0], rep[i, 1], rep_count[i] = 0.0, 0.0, 0  # the pair sums: written in full
     if N >= GRID_MIN_N:  # sheep-sheep partners from a neighbour grid
         grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid)
