@@ -1,9 +1,10 @@
 """Two checkouts' kernels in one run: CPU us per step of ``simulate_fast`` over whole
 trials (bottom_left, seed 0, N = 50), every algorithm, M = 1 and 10, and whether both
-give the same steps and path length. The checkouts alternate round by round, each in a
-fresh process with its own code on the path; the best of the rounds is kept.
+give the same steps and path length; with ``--large`` also ``proposed`` at M = 10 and
+N = 200, 1,000 and 2,000 (issue 16's flocks). The checkouts alternate round by round,
+each in a fresh process with its own code on the path; the best of the rounds is kept.
 
-    python benchmarks/kernel_compare.py BEFORE_DIR AFTER_DIR [ROUNDS]
+    python benchmarks/kernel_compare.py BEFORE_DIR AFTER_DIR [ROUNDS] [--large]
 
 Issue 10's check: no algorithm more than 5 % slower than before.
 """
@@ -14,29 +15,33 @@ import subprocess
 import sys
 
 CHILD = r"""
-import json, time
+import json, sys, time
 from shepherding import ALGORITHMS, Params, initial_state
 from shepherding.kernel import simulate_fast
 out = {}
-for algo in ALGORITHMS:
-    for M in (1, 10):
-        p = Params()
-        sheep, shepherds = initial_state("bottom_left", M, 0, p)
-        simulate_fast(algo, sheep, shepherds, p)
-        best, spent = float("inf"), 0.0
-        while spent < 0.6:
-            t = time.process_time(); r = simulate_fast(algo, sheep, shepherds, p)
-            e = time.process_time() - t; spent += e; best = min(best, e / r.steps)
-        out[f"{algo} M={M}"] = (best * 1e6, int(r.steps), float(r.path_length))
+cases = [(algo, 50, M) for algo in ALGORITHMS for M in (1, 10)]
+if sys.argv[1] == "large":
+    cases += [("proposed", N, 10) for N in (200, 1000, 2000)]
+for algo, N, M in cases:
+    p = Params(N=N)
+    sheep, shepherds = initial_state("bottom_left", M, 0, p)
+    simulate_fast(algo, sheep, shepherds, p)
+    best, spent = float("inf"), 0.0
+    while spent < 0.6:
+        t = time.process_time(); r = simulate_fast(algo, sheep, shepherds, p)
+        e = time.process_time() - t; spent += e; best = min(best, e / r.steps)
+    name = f"{algo} M={M}" if N == 50 else f"{algo} M={M} N={N}"
+    out[name] = (best * 1e6, int(r.steps), float(r.path_length))
 print(json.dumps(out))
 """
 
 
-def timings(code_dir: str) -> dict:
+def timings(code_dir: str, large: bool) -> dict:
     """{case: (us per step, steps, path length)} measured by ``code_dir``'s own code."""
     env = dict(os.environ, PYTHONPATH=code_dir)
+    which = "large" if large else "small"
     done = subprocess.run(
-        [sys.executable, "-c", CHILD], env=env, cwd=code_dir, capture_output=True, text=True
+        [sys.executable, "-c", CHILD, which], env=env, cwd=code_dir, capture_output=True, text=True
     )
     if done.returncode != 0:
         sys.exit(f"{code_dir}: the timing run failed: {done.stderr.strip().splitlines()[-1]}")
@@ -44,15 +49,18 @@ def timings(code_dir: str) -> dict:
 
 
 def main() -> None:
-    if len(sys.argv) not in (3, 4):
-        sys.exit(__doc__.strip().splitlines()[3].strip())
-    before, after = sys.argv[1], sys.argv[2]
-    rounds = int(sys.argv[3]) if len(sys.argv) == 4 else 3
+    large = "--large" in sys.argv[1:]
+    args = [a for a in sys.argv[1:] if a != "--large"]
+    if len(args) not in (2, 3):
+        usage = next(line for line in __doc__.splitlines() if "kernel_compare.py" in line)
+        sys.exit("usage: " + usage.strip())
+    before, after = args[0], args[1]
+    rounds = int(args[2]) if len(args) == 3 else 3
     print(f"load average at start: {os.getloadavg()[0]:.1f}")
     best = {before: {}, after: {}}
     for _ in range(rounds):
         for code_dir in (before, after):
-            for case, value in timings(code_dir).items():
+            for case, value in timings(code_dir, large).items():
                 kept = best[code_dir].get(case)
                 best[code_dir][case] = value if kept is None or value[0] < kept[0] else kept
     print(f"{'case':<22}{'before us':>10}{'after us':>10}{'after/before':>14}  same steps, path")
