@@ -10,9 +10,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from shepherding.kernel_cache import KERNEL_SOURCES
+
 SWEPT_ENV = "SHEPHERDING_SWEPT"  # the keys a multirun sweeps, set by pipeline.run.main
 LINE_EVERY_S = 30.0  # progress lines into a file: one per this many seconds (and the last)
-KERNEL = Path(__file__).resolve().parent.parent / "shepherding" / "kernel.py"
 
 
 def swept_keys(values: dict[str, list]) -> list[str]:
@@ -73,11 +74,13 @@ def progress_bar(total: int, desc: str, disable: bool = False) -> tqdm:
 
 
 def kernel_cache_cold() -> bool:
-    """True when numba's on-disk cache holds no kernel at least as new as its source, so
+    """True when numba's on-disk cache holds no kernel at least as new as every file it
+    is compiled from (shepherding.kernel_cache: an edit to any of them recompiles it), so
     the first trials wait for a compile (tens of seconds) rather than a load."""
-    cache_dir = Path(os.environ.get("NUMBA_CACHE_DIR") or KERNEL.parent / "__pycache__")
+    package = KERNEL_SOURCES[0].parent
+    cache_dir = Path(os.environ.get("NUMBA_CACHE_DIR") or package / "__pycache__")
     index = list(cache_dir.rglob("kernel.run_steps-*.nbi")) if cache_dir.is_dir() else []
-    source = KERNEL.stat().st_mtime
+    source = max(path.stat().st_mtime for path in KERNEL_SOURCES)
     return not any(p.stat().st_mtime >= source for p in index)
 
 

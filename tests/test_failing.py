@@ -375,6 +375,27 @@ def test_each_job_line_names_the_swept_values_and_progress_is_lines(tmp_path):
     assert bars and all(line.startswith("proposed M=1 algo.alpha=") for line in bars)
 
 
+def test_an_edit_to_any_kernel_source_makes_the_cache_cold(tmp_path, monkeypatch):
+    """The "compiling" notice follows what numba recompiles: every file the kernel is
+    compiled from (shepherding.kernel_cache), not kernel.py alone."""
+    sources = []
+    for name in ("kernel.py", "kernel_grid.py", "params.py"):
+        sources.append(tmp_path / name)
+        sources[-1].write_text("")
+    index = tmp_path / "cache" / "kernel.run_steps-960.py311.nbi"
+    index.parent.mkdir()
+    index.write_bytes(b"")
+    monkeypatch.setattr(console, "KERNEL_SOURCES", tuple(sources))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(index.parent))
+    now = time.time()
+    os.utime(index, (now, now))
+    for path in sources:
+        os.utime(path, (now - 10, now - 10))
+    assert not console.kernel_cache_cold()
+    os.utime(sources[1], (now + 10, now + 10))  # kernel_grid.py edited after the compile
+    assert console.kernel_cache_cold()
+
+
 def test_swept_keys_and_cold_kernel_cache(tmp_path, monkeypatch):
     assert console.swept_keys({"M": [5], "algo.alpha": [0, 1], "n": [2, 2]}) == ["algo.alpha"]
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
