@@ -33,6 +33,7 @@ from functools import partial
 
 import numba
 import numpy as np
+from machine_speed import speed_line
 
 from shepherding import ALGORITHMS, Params, initial_state, simulate
 from shepherding.kernel import simulate_fast
@@ -64,7 +65,7 @@ def verdict(ok: bool) -> str:
 
 
 def load() -> str:
-    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg()) + "; " + speed_line()
 
 
 def small_flock_rows() -> list[dict]:

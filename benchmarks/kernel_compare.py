@@ -14,6 +14,8 @@ import os
 import subprocess
 import sys
 
+from machine_speed import speed_line
+
 CHILD = r"""
 import json, sys, time
 from shepherding import ALGORITHMS, Params, initial_state
@@ -56,7 +58,7 @@ def main() -> None:
         sys.exit("usage: " + usage.strip())
     before, after = args[0], args[1]
     rounds = int(args[2]) if len(args) == 3 else 3
-    print(f"load average at start: {os.getloadavg()[0]:.1f}")
+    print(f"load average at start: {os.getloadavg()[0]:.1f}; {speed_line()}")
     best = {before: {}, after: {}}
     for _ in range(rounds):
         for code_dir in (before, after):
@@ -68,7 +70,7 @@ def main() -> None:
         a = best[after][case]
         same = b[1] == a[1] and b[2] == a[2]
         print(f"{case:<22}{b[0]:>10.2f}{a[0]:>10.2f}{a[0] / b[0]:>13.4f}x  {same}")
-    print(f"load average at end: {os.getloadavg()[0]:.1f}")
+    print(f"load average at end: {os.getloadavg()[0]:.1f}; {speed_line()}")
 
 
 if __name__ == "__main__":

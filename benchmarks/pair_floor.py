@@ -19,6 +19,7 @@ import os
 import time
 
 import numpy as np
+from machine_speed import speed_line
 from numba import njit
 
 from shepherding import Params, initial_state
@@ -65,6 +66,7 @@ def seconds_each(run, n: int, repeats: int = 200) -> float:
 
 
 def main() -> None:
+    print(speed_line())
     n = 8192  # three arrays of 64 KB: in the L2 cache
     rng = np.random.default_rng(0)
     a, b, out = rng.random(n) + 1.0, rng.random(n) + 1.0, np.empty(n)
@@ -85,6 +87,7 @@ def main() -> None:
         floor = pairs * per_pair * 1e6
         verdict = "below the target" if floor <= target else "above the target"
         print(f"{N:>6}{trial.steps:>7}{pairs:>19,.0f}{floor:>10.0f}{target:>11.0f}  {verdict}")
+    print(speed_line())
 
 
 if __name__ == "__main__":

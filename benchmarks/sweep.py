@@ -29,6 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine_speed import speed_line
+
 from pipeline import store
 
 SWEEP = ["-m", "algo=proposed,fat,fat_occ,ots", "M=1,3,5,10"]
@@ -129,10 +131,10 @@ def main() -> None:
         "--warm", type=Path, metavar="RESULTS", help="only warm reruns into this stored sweep"
     )
     args = parser.parse_args()
-    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
+    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores); {speed_line()}")
     if args.warm:
         warm_only(args.warm, args.seeds, args.before)
-        print(f"load average at end: {os.getloadavg()[0]:.1f}")
+        print(f"load average at end: {os.getloadavg()[0]:.1f}; {speed_line()}")
         return
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -170,7 +172,7 @@ def main() -> None:
                 f"the kernel; {ratio:.0%} of local "
                 f"(target >= 80%: {'met' if ratio >= 0.8 else 'MISSED'})"
             )
-    print(f"load average at end: {os.getloadavg()[0]:.1f}")
+    print(f"load average at end: {os.getloadavg()[0]:.1f}; {speed_line()}")
 
 
 if __name__ == "__main__":
