@@ -10,7 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from shepherding.kernel_cache import KERNEL_SOURCES
+from shepherding.kernel_cache import KERNEL_SOURCES, PACKAGE
 
 SWEPT_ENV = "SHEPHERDING_SWEPT"  # the keys a multirun sweeps, set by pipeline.run.main
 LINE_EVERY_S = 30.0  # progress lines into a file: one per this many seconds (and the last)
@@ -77,8 +77,7 @@ def kernel_cache_cold() -> bool:
     """True when numba's on-disk cache holds no kernel at least as new as every file it
     is compiled from (shepherding.kernel_cache: an edit to any of them recompiles it), so
     the first trials wait for a compile (tens of seconds) rather than a load."""
-    package = KERNEL_SOURCES[0].parent
-    cache_dir = Path(os.environ.get("NUMBA_CACHE_DIR") or package / "__pycache__")
+    cache_dir = Path(os.environ.get("NUMBA_CACHE_DIR") or PACKAGE / "__pycache__")
     index = list(cache_dir.rglob("kernel.run_steps-*.nbi")) if cache_dir.is_dir() else []
     source = max(path.stat().st_mtime for path in KERNEL_SOURCES)
     return not any(p.stat().st_mtime >= source for p in index)

@@ -597,7 +597,7 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
         member = 0.0 < d < r_shepherd  # N'_k(t)
         if occluded:
             member = member and kept[j]
-        scale = d * d * d if d >= r_floor else d * (r_floor * r_floor)  # _psi_scale
+        scale = _psi_scale(d, r_floor)
         px, py = (flat[2 * j] - qx) / scale, (flat[2 * j + 1] - qy) / scale
         unit_x[j] = px if member else 0.0
         unit_y[j] = py if member else 0.0

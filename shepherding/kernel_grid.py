@@ -43,6 +43,13 @@ CELL_MARGIN = 1.0 + 1e-6
 CELLS_PER_SHEEP = 2
 
 
+def _splat(builder, vector, value):
+    """An LLVM vector of type ``vector`` with ``value`` in every lane (for the intrinsics)."""
+    lanes = ir.VectorType(ir.IntType(32), vector.count)
+    first = builder.insert_element(ir.Constant(vector, ir.Undefined), value, lanes.element(0))
+    return builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * vector.count))
+
+
 @intrinsic
 def subtract4(typingctx, row, at, a0, a1, a2, a3):
     """row[at : at + 4] -= (a0, a1, a2, a3) as one 4-lane vector load, subtraction and
@@ -71,7 +78,6 @@ def _near_terms8(typingctx, near_x, near_y, near_d, psi_x, psi_y, m, r_floor):
     partners, where the vectorised loop would run its scalar remainder. No bounds check
     (the rows have 8 slots to spare)."""
     doubles = ir.VectorType(ir.DoubleType(), 8)
-    lanes = ir.VectorType(ir.IntType(32), 8)
 
     def codegen(context, builder, signature, args):
         def slot(k):
@@ -79,9 +85,7 @@ def _near_terms8(typingctx, near_x, near_y, near_d, psi_x, psi_y, m, r_floor):
             return builder.bitcast(builder.gep(data, [args[5]]), doubles.as_pointer())
 
         def splat(value):
-            empty = ir.Constant(doubles, ir.Undefined)
-            first = builder.insert_element(empty, value, lanes.element(0))
-            return builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * 8))
+            return _splat(builder, doubles, value)
 
         sqrt = cgutils.get_or_insert_function(
             builder.module, ir.FunctionType(doubles, [doubles]), "llvm.sqrt.v8f64"
@@ -113,16 +117,13 @@ def _gather_near8(
     LLVM's compress-stores (AVX-512's vcompress; elsewhere LLVM expands them, correct
     but slower), instead of 8 branch-free scalar rounds of four stores each."""
     doubles, ints = ir.VectorType(ir.DoubleType(), 8), ir.VectorType(ir.IntType(64), 8)
-    lanes = ir.VectorType(ir.IntType(32), 8)
 
     def codegen(context, builder, signature, args):
         def data(k):  # the data pointer of argument k, an array
             return context.make_array(signature.args[k])(context, builder, args[k]).data
 
         def splat(value):
-            empty = ir.Constant(doubles, ir.Undefined)
-            first = builder.insert_element(empty, value, lanes.element(0))
-            return builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * 8))
+            return _splat(builder, doubles, value)
 
         def load(k, vector):
             at = builder.gep(data(k), [args[3]])
@@ -131,13 +132,8 @@ def _gather_near8(
         dx = builder.fsub(load(0, doubles), splat(args[5]))
         dy = builder.fsub(load(1, doubles), splat(args[6]))
         d2 = builder.fadd(builder.fmul(dx, dx), builder.fmul(dy, dy))
-        left = builder.sub(args[4], args[3])  # slots left before stop
-        first = builder.insert_element(ir.Constant(ints, ir.Undefined), left, lanes.element(0))
-        in_range = builder.icmp_signed(
-            "<",
-            ir.Constant(ints, list(range(8))),
-            builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * 8)),
-        )
+        left = _splat(builder, ints, builder.sub(args[4], args[3]))  # slots before stop
+        in_range = builder.icmp_signed("<", ir.Constant(ints, list(range(8))), left)
         within = builder.and_(builder.fcmp_ordered("<", d2, splat(args[7])), in_range)
         for k, vector in zip((8, 9, 10, 11), (load(2, ints), dx, dy, d2), strict=True):
             kind = "i64" if k == 8 else "f64"
