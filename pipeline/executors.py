@@ -40,20 +40,38 @@ def checked(results: Iterator[list[dict]]) -> Iterator[list[dict]]:
 
 
 def shutdown(kill: bool = True) -> None:
-    """End every worker this process started (joblib's loky pool, dask clients). ``kill``
-    (a failed or interrupted sweep) stops them mid-trial, and loky cleans up as the process
-    exits. Otherwise (the sweep is done, its workers idle) it waits until they have exited:
-    a signal arriving as the sweep exits would leave them holding its stdout and stderr
-    until loky's idle timeout (300 s)."""
+    """End every worker this process started (joblib's loky pool, dask clients) and wait
+    until they and their threads are gone. ``kill`` (a failed or interrupted sweep) stops
+    them mid-trial. Waiting matters even then: a signal arriving as the sweep exits would
+    otherwise leave workers holding its stdout and stderr until loky's idle timeout
+    (300 s), and a queue thread still ending as the process exits leaves loky's resource
+    tracker warning of a "leaked semlock" (:func:`_join_queue_feeders`)."""
     from joblib.externals.loky import reusable_executor
 
     executor = reusable_executor._executor  # the pool joblib's loky backend reuses, if any
     if executor is not None:
-        executor.shutdown(wait=not kill, kill_workers=kill)
+        executor.shutdown(wait=True, kill_workers=kill)
+        _join_queue_feeders()
     if dask_client.cache_info().currsize:
         for client in _clients:
             client.close(timeout=2)
         dask_client.cache_clear()
+
+
+FEEDER_JOIN_S = 2.0  # a closed queue's feeder thread ends within milliseconds
+
+
+def _join_queue_feeders() -> None:
+    """Wait for the feeder threads of the pool's closed task queue. loky never joins the
+    feeder of a queue its own process created, and the feeder, ending, may drop the last
+    reference to the queue: its semaphores are then unlinked in that daemon thread. If
+    the process exits between a semaphore's unlink and the message that unregisters it,
+    loky's resource tracker reports it leaked and fails to remove it again."""
+    import threading
+
+    for thread in threading.enumerate():
+        if thread.name == "QueueFeederThread" and thread is not threading.current_thread():
+            thread.join(FEEDER_JOIN_S)
 
 
 def batches(specs: list[TrialSpec], batch_size: int, workers: int) -> list[list[TrialSpec]]:

@@ -21,10 +21,12 @@ from tests.disks import read_only_view, tmpfs
 SWEEP = ["-m", "algo=fat,proposed", "M=1,2", "n_seeds=10", "world.max_steps=30"]  # 120 trials
 
 
-def cli(*args: str, cwd: Path, cache: Path | None = None, **popen) -> subprocess.Popen:
+def cli(
+    *args: str, cwd: Path, cache: Path | None = None, env: dict | None = None, **popen
+) -> subprocess.Popen:
     """The sweep CLI in its own session, with Hydra's records under ``cache``
-    (by default ``cwd``/cache)."""
-    env = {**os.environ, "XDG_CACHE_HOME": str(cache or cwd / "cache")}
+    (by default ``cwd``/cache) and ``env`` added to the environment."""
+    env = {**os.environ, "XDG_CACHE_HOME": str(cache or cwd / "cache"), **(env or {})}
     return subprocess.Popen(
         [sys.executable, "-m", "pipeline.run", *args],
         cwd=cwd,
@@ -226,6 +228,27 @@ def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
         resumed = run_cli(results, *MID_SWEEP)
         assert ran_counts(resumed.stdout) == [MID_SWEEP_TRIALS - n]
         assert len(table(results)) == MID_SWEEP_TRIALS
+
+
+def test_an_interrupted_sweep_waits_for_lokys_queue_threads(tmp_path):
+    """loky never joins its task queue's feeder thread, which may drop the last reference
+    to the queue and unlink its semaphores as the process exits: the sweep must wait for
+    it, or the resource tracker warns of a leaked semaphore. tests/slow_queue_feeder
+    widens that race so that it happens every time."""
+    results = tmp_path / "results"
+    widened = [str(Path(__file__).parent / "slow_queue_feeder"), os.environ.get("PYTHONPATH")]
+    env = {"PYTHONPATH": os.pathsep.join(p for p in widened if p)}
+    proc = cli(*MID_SWEEP, f"results_dir={results}", cwd=tmp_path, env=env)
+    deadline = time.monotonic() + 120
+    while stored(results) < 2:
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    returncode, out, err = finish(proc)
+    assert returncode == 143
+    n = stored(results)
+    assert errors(err) == [f"interrupted: {n} trials stored, rerun the same command to continue"]
+    assert "warn" not in err.lower(), err
 
 
 def test_a_signal_inside_the_resource_trackers_protocol_waits_for_its_end():
