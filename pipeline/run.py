@@ -221,9 +221,10 @@ def _compose_each_job_once() -> None:
     whole batch composes (``validate_batch_is_legal``), then again to launch each job.
     :func:`pipeline.config.preflight` has checked every value of every job before Hydra
     starts, so the first pass is dropped: it was over a third of a warm sweep's time
-    (issue 15). Any other sweeper (a plug-in's) keeps its check. (Patched on the base
-    class: Hydra re-executes its core plug-in modules when it scans for plug-ins, so a
-    patch on BasicSweeper itself would be lost.)"""
+    (issue 15). Any other sweeper (a plug-in's) keeps its check. The batch is handed to
+    :class:`_ComposedAhead` instead. (Patched on the base class: Hydra re-executes its
+    core plug-in modules when it scans for plug-ins, so a patch on BasicSweeper itself
+    would be lost.)"""
     from hydra.plugins.sweeper import Sweeper
 
     check = getattr(Sweeper.validate_batch_is_legal, "__wrapped__", Sweeper.validate_batch_is_legal)
@@ -232,8 +233,60 @@ def _compose_each_job_once() -> None:
     def checked_by_preflight(self, batch) -> None:
         if type(self).__name__ != "BasicSweeper":
             check(self, batch)
+        else:
+            _ComposedAhead.plan(self.hydra_context.config_loader, self.config, batch)
 
     Sweeper.validate_batch_is_legal = checked_by_preflight
+    _ComposedAhead.install()
+
+
+class _ComposedAhead:
+    """Each job's config composed while the job before it runs. Hydra's BasicLauncher
+    composes a job's config (~0.1 s of Hydra's defaults tree and merges) only once the
+    job before it has ended, while every worker waits: a 16-job sweep's workers idled
+    for 2 s of its 23. Here, as the launcher takes one job's config, the next job's is
+    composed in a background thread by the same call with the same arguments, and the
+    launcher takes that when it asks for it (an error in composing it is raised then)."""
+
+    upcoming: list = []  # (config loader, master config, overrides) of the jobs to come
+    ahead: dict = {}  # (id(master config), overrides) -> Future of its config
+    pool = None
+
+    @classmethod
+    def plan(cls, loader, master, batch) -> None:
+        cls.upcoming = [(loader, master, list(overrides)) for overrides in batch]
+        cls.ahead = {}
+
+    @classmethod
+    def install(cls) -> None:
+        from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+        load = getattr(
+            ConfigLoaderImpl.load_sweep_config, "__wrapped__", ConfigLoaderImpl.load_sweep_config
+        )
+
+        @functools.wraps(load)
+        def load_ahead(self, master_config, sweep_overrides):
+            job = (id(master_config), tuple(sweep_overrides))
+            future = cls.ahead.pop(job, None)
+            composed = load(self, master_config, sweep_overrides) if future is None else None
+            cls._compose_after(load, job)
+            return composed if future is None else future.result()
+
+        ConfigLoaderImpl.load_sweep_config = load_ahead
+
+    @classmethod
+    def _compose_after(cls, load, job) -> None:
+        """Start composing the config of the job after ``job`` in the batch, if any."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        jobs = [(id(master), tuple(overrides)) for _, master, overrides in cls.upcoming]
+        following = jobs.index(job) + 1 if job in jobs else len(jobs)
+        if following < len(jobs):
+            if cls.pool is None:
+                cls.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="compose")
+            loader, master, overrides = cls.upcoming[following]
+            cls.ahead[jobs[following]] = cls.pool.submit(load, loader, master, overrides)
 
 
 def _parse_each_config_file_once() -> None:

@@ -182,3 +182,32 @@ def test_only_below_m_skips_jobs_with_a_note(tmp_path):
     notes = [line for line in proc.stdout.splitlines() if "skipped" in line]
     assert len(notes) == 3 and "algo=fat M=1 faults.count=1: skipped" in notes[0]
     assert "faults.only_below_M keeps k < M" in notes[0]
+
+
+def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, monkeypatch):
+    """Each job's config is composed in a background thread while the job before it runs
+    (pipeline.run._ComposedAhead): the config every job recorded must be the one Hydra
+    composes for that job's own overrides, in the order Hydra numbers the jobs."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from pipeline.config import CONF_DIR
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    run_cli(tmp_path / "r", "-m", "algo=fat,proposed", "M=1,2", "pattern=top_right", *SMALL)
+    [sweep] = (tmp_path / "cache" / "shepherding-hydra" / "multirun").glob("*")
+    jobs = sorted(sweep.glob("*/.hydra"), key=lambda d: int(d.parent.name))
+    assert [d.parent.name for d in jobs] == ["0", "1", "2", "3"]
+    seen = []
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        for records in jobs:
+            overrides = OmegaConf.to_container(OmegaConf.load(records / "overrides.yaml"))
+            composed = OmegaConf.to_yaml(compose("config", overrides=overrides))
+            assert (records / "config.yaml").read_text() == composed
+            seen.append([o for o in overrides if o.startswith(("algo=", "M="))])
+    assert seen == [
+        ["algo=fat", "M=1"],
+        ["algo=fat", "M=2"],
+        ["algo=proposed", "M=1"],
+        ["algo=proposed", "M=2"],
+    ]
