@@ -60,8 +60,9 @@ def cold(results: Path, seeds: int, *extra: str) -> tuple[float, int, float]:
     return seconds, len(trials), outside
 
 
-def inside(seeds: int) -> str:
-    """Per trial of the sweep's first ``seeds`` seeds, run here: run_steps vs trial_row."""
+def inside(seeds: int) -> tuple[str, float]:
+    """Per trial of the sweep's first ``seeds`` seeds, run here: run_steps vs trial_row.
+    Returns the line to print and the share of trial_row's time outside run_steps."""
     from hydra import compose, initialize_config_dir
 
     import shepherding.kernel as kernel
@@ -96,12 +97,13 @@ def inside(seeds: int) -> str:
     finally:
         kernel.run_steps = run_steps
     outside = 1 - spent[0] / whole
-    return (
+    line = (
         f"inside a worker ({len(specs)} trials run in this process, CPU time): "
         f"{whole:.2f} s in trial_row, {spent[0]:.2f} s of it in the kernel's run_steps; "
         f"{outside:.1%} outside the kernel, {(whole - spent[0]) / len(specs) * 1e6:.0f} us a "
-        f"trial (target <= 15%: {'met' if outside <= 0.15 else 'MISSED'})"
+        "trial"
     )
+    return line, outside
 
 
 def warm_only(results: Path, seeds: int, before: Path | None) -> None:
@@ -162,7 +164,15 @@ def main() -> None:
                 f"{warm / old_warm:.2f}"
             )
         if args.inside:
-            print(inside(args.inside), flush=True)
+            line, in_trial = inside(args.inside)
+            in_all = 1 - (1 - outside) * (1 - in_trial)
+            print(line, flush=True)
+            print(
+                f"in all: {in_all:.1%} of the workers' time outside the kernel (outside the "
+                f"trials, or in a trial outside run_steps) (target <= 15%: "
+                f"{'met' if in_all <= 0.15 else 'MISSED'})",
+                flush=True,
+            )
         if args.executor == "dask":
             dask_s, dask_n, dask_out = cold(tmp / "dask", args.seeds, "executor=dask")
             ratio = (dask_n / dask_s) / (trials / seconds)

@@ -18,8 +18,6 @@ import functools
 import hashlib
 from pathlib import Path
 
-from numba.core import caching
-
 PACKAGE = Path(__file__).resolve().parent
 # kernel.py and every module of ours it imports, directly or not: the files whose code
 # or module-level values its compiled functions may hold (tests/test_kernel_cache.py
@@ -74,7 +72,11 @@ def _stamped(locator: type) -> type:
 
 def install(*also: str) -> None:
     """Stamp the kernel's functions (and those of the files ``also``) with KERNEL_SOURCES.
-    Call it before the ``@njit(cache=True)`` decorators of those files run."""
+    Call it before the ``@njit(cache=True)`` decorators of those files run. (numba is
+    imported here, not with the module: a sweep's main process reads KERNEL_SOURCES
+    without loading numba, a quarter of a second of its start.)"""
+    from numba.core import caching
+
     _stamped_files.update(Path(name).resolve() for name in also)
     impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # numba >= 0.61 / before
     classes = impl._locator_classes
