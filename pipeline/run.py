@@ -68,6 +68,8 @@ def run_job(cfg) -> dict:
     if todo:
         _check_writable(results_dir, next(iter(folders.values())), len(todo))
     results = checked(_execute(todo, cfg.executor))
+    if todo:
+        _ComposedAhead.start_next()  # composed as the workers run this job's trials
     before, writer = Tally.stored, store.SegmentWriter(results_dir)
     try:
         with console.progress_bar(len(todo), label, disable=not todo) as bar, writer:
@@ -241,52 +243,55 @@ def _compose_each_job_once() -> None:
 
 
 class _ComposedAhead:
-    """Each job's config composed while the job before it runs. Hydra's BasicLauncher
-    composes a job's config (~0.1 s of Hydra's defaults tree and merges) only once the
-    job before it has ended, while every worker waits: a 16-job sweep's workers idled
-    for 2 s of its 23. Here, as the launcher takes one job's config, the next job's is
-    composed in a background thread by the same call with the same arguments, and the
-    launcher takes that when it asks for it (an error in composing it is raised then)."""
+    """Each job's config composed while the job before it runs its trials. Hydra's
+    BasicLauncher composes a job's config (~0.1 s of Hydra's defaults tree and merges)
+    only once the job before it has ended, while every worker waits: a 16-job sweep's
+    workers idled for 2 s of its 23. Here, once a job's trials are dispatched
+    (:meth:`start_next`), the next job's config is composed in a background thread by
+    the same call with the same arguments, and the launcher takes it when it asks for it
+    (an error in composing it is raised then). A job with nothing to run composes
+    nothing ahead: its main thread reads the store, and a thread composing beside it
+    would only make each read wait for the GIL."""
 
-    upcoming: list = []  # (config loader, master config, overrides) of the jobs to come
+    upcoming: list = []  # (config loader, master config, overrides) of the batch's jobs
     ahead: dict = {}  # (id(master config), overrides) -> Future of its config
+    current = None  # the job whose config the launcher took last
+    load = None  # Hydra's own load_sweep_config
     pool = None
 
     @classmethod
     def plan(cls, loader, master, batch) -> None:
         cls.upcoming = [(loader, master, list(overrides)) for overrides in batch]
-        cls.ahead = {}
+        cls.ahead, cls.current = {}, None
 
     @classmethod
     def install(cls) -> None:
         from hydra._internal.config_loader_impl import ConfigLoaderImpl
 
-        load = getattr(
+        cls.load = load = getattr(
             ConfigLoaderImpl.load_sweep_config, "__wrapped__", ConfigLoaderImpl.load_sweep_config
         )
 
         @functools.wraps(load)
         def load_ahead(self, master_config, sweep_overrides):
-            job = (id(master_config), tuple(sweep_overrides))
-            future = cls.ahead.pop(job, None)
-            composed = load(self, master_config, sweep_overrides) if future is None else None
-            cls._compose_after(load, job)
-            return composed if future is None else future.result()
+            cls.current = (id(master_config), tuple(sweep_overrides))
+            future = cls.ahead.pop(cls.current, None)
+            return load(self, master_config, sweep_overrides) if future is None else future.result()
 
         ConfigLoaderImpl.load_sweep_config = load_ahead
 
     @classmethod
-    def _compose_after(cls, load, job) -> None:
-        """Start composing the config of the job after ``job`` in the batch, if any."""
+    def start_next(cls) -> None:
+        """Start composing the config of the job after the current one, if any."""
         from concurrent.futures import ThreadPoolExecutor
 
         jobs = [(id(master), tuple(overrides)) for _, master, overrides in cls.upcoming]
-        following = jobs.index(job) + 1 if job in jobs else len(jobs)
-        if following < len(jobs):
+        following = jobs.index(cls.current) + 1 if cls.current in jobs else len(jobs)
+        if following < len(jobs) and jobs[following] not in cls.ahead:
             if cls.pool is None:
                 cls.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="compose")
             loader, master, overrides = cls.upcoming[following]
-            cls.ahead[jobs[following]] = cls.pool.submit(load, loader, master, overrides)
+            cls.ahead[jobs[following]] = cls.pool.submit(cls.load, loader, master, overrides)
 
 
 def _parse_each_config_file_once() -> None:
