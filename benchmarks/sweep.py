@@ -1,7 +1,7 @@
 """Time the issue's 4,800-trial sweep through the real CLI, cold and warm.
 
     python benchmarks/sweep.py [--executor dask] [--seeds 100] [--before /work/wt-base]
-                               [--inside 25] [--warm RESULTS]
+                               [--rounds 3] [--inside 25] [--warm RESULTS]
 
 cold: empty results (numba's cache warm, by a first tiny run); warm: everything stored.
 Prints trials per second and the share of the workers' time spent outside the trials (1 -
@@ -9,8 +9,9 @@ the trials' own wall time / (elapsed x workers)). With ``--warm RESULTS`` (a sto
 holding the sweep) only warm reruns are timed, best of 3, and those of ``--before``.
 With ``--executor dask`` the same cold sweep also runs on a 2-worker LocalCluster, and
 the throughput ratio is printed.
-With ``--before DIR`` the same cold and warm sweeps also run with the code checked out
-in DIR (e.g. main before a change), and the ratios are printed.
+With ``--before DIR`` cold sweeps of the code now and of the code checked out in DIR
+(e.g. main before a change) alternate, ``--rounds`` of each (default 1), then DIR's warm
+rerun; the ratios are printed.
 With ``--inside N`` the first N seeds of the same sweep's trials are also run one after
 another in this process, timing the kernel's ``run_steps`` against the whole
 ``trial_row`` (what a worker does per trial: placement, RNG set-up, Params, the result
@@ -52,9 +53,11 @@ def run(results: Path, *args: str, code: Path | None = None) -> float:
     return time.perf_counter() - start
 
 
-def cold(results: Path, seeds: int, *extra: str) -> tuple[float, int, float]:
-    """(seconds, trials, share outside the kernel) of a sweep into an empty store."""
-    seconds = run(results, *SWEEP, f"n_seeds={seeds}", *extra)
+def cold(
+    results: Path, seeds: int, *extra: str, code: Path | None = None
+) -> tuple[float, int, float]:
+    """(seconds, trials, share outside the trials) of a sweep into an empty store."""
+    seconds = run(results, *SWEEP, f"n_seeds={seeds}", *extra, code=code)
     trials, _ = store.read_trials(results)
     outside = 1 - trials["wall_time_s"].sum() / (seconds * WORKERS)
     return seconds, len(trials), outside
@@ -106,14 +109,39 @@ def inside(seeds: int) -> tuple[str, float]:
     return line, outside
 
 
+def cold_rounds(tmp: Path, seeds: int, before: Path, rounds: int) -> None:
+    """Cold sweeps of the code now and of the checkout ``before``, alternating (the order
+    swapped each round), ``rounds`` of each: each printed, then the best of each."""
+    codes = {"now": None, f"before ({before})": before.resolve()}
+    seen = {name: [] for name in codes}
+    for r in range(rounds):
+        for name in list(codes)[::-1] if r % 2 == 0 else list(codes):
+            seconds, _, outside = cold(
+                tmp / f"cold-{len(seen[name])}-{name[:3]}", seeds, code=codes[name]
+            )
+            seen[name].append(seconds)
+            print(
+                f"cold {name}, round {r + 1}: {seconds:.1f} s, {outside:.1%} of the workers' "
+                "time outside the trials",
+                flush=True,
+            )
+    now, old = (min(seen[name]) for name in codes)
+    print(
+        f"cold best of {rounds}: now {now:.1f} s, before {old:.1f} s; now / before = "
+        f"{now / old:.2f} (target <= 1: {'met' if now <= old else 'MISSED'})"
+    )
+
+
 def warm_only(results: Path, seeds: int, before: Path | None) -> None:
     """Warm reruns into ``results`` (which holds the sweep), alternating with the code in
     ``before`` when given; the best of three of each."""
     sweep = [*SWEEP, f"n_seeds={seeds}"]
     codes = {"now": None, **({f"before ({before})": before.resolve()} if before else {})}
-    best = {
-        name: min(run(results, *sweep, code=code) for _ in range(3)) for name, code in codes.items()
-    }
+    seen = {name: [] for name in codes}
+    for _ in range(3):
+        for name, code in codes.items():
+            seen[name].append(run(results, *sweep, code=code))
+    best = {name: min(times) for name, times in seen.items()}
     for name, seconds in best.items():
         print(
             f"warm {name}: {seconds:.2f} s (best of 3; target <= 3 s: "
@@ -128,6 +156,9 @@ def main() -> None:
     parser.add_argument("--executor", choices=["local", "dask"], default="local")
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--before", type=Path, help="also time the code in this checkout")
+    parser.add_argument(
+        "--rounds", type=int, default=1, help="with --before: cold sweeps of each, alternating"
+    )
     parser.add_argument("--inside", type=int, metavar="SEEDS", help="time a worker's trials")
     parser.add_argument(
         "--warm", type=Path, metavar="RESULTS", help="only warm reruns into this stored sweep"
@@ -154,14 +185,12 @@ def main() -> None:
             f"(target <= 3 s: {'met' if warm <= 3 else 'MISSED'})"
         )
         if args.before:
+            cold_rounds(tmp, args.seeds, args.before, args.rounds)
             sweep = [*SWEEP, f"n_seeds={args.seeds}"]
-            old_cold = run(tmp / "before", *sweep, code=args.before.resolve())
-            old_warm = run(tmp / "before", *sweep, code=args.before.resolve())
+            old_warm = run(tmp / "cold-0-bef", *sweep, code=args.before.resolve())
             print(
-                f"before ({args.before}): cold {old_cold:.1f} s, warm {old_warm:.1f} s; "
-                f"cold now / before = {seconds / old_cold:.2f} (target <= 1: "
-                f"{'met' if seconds <= old_cold else 'MISSED'}), warm now / before = "
-                f"{warm / old_warm:.2f}"
+                f"before ({args.before}): warm {old_warm:.1f} s; "
+                f"now / before = {warm / old_warm:.2f}"
             )
         if args.inside:
             line, in_trial = inside(args.inside)
