@@ -34,7 +34,10 @@ from tests.cli import RESULT_COLUMNS, ran_counts
 from tests.disks import read_only_view, tmpfs
 
 SMALL = ["-m", "algo=fat,proposed", "M=1,2", "n_seeds=10", "world.max_steps=30"]
-HEAVY = ["algo=fat", "M=1", "n_seeds=12", "sheep.N=200", "world.max_steps=1500"]
+# Long enough (about 3 s of trials on 2 cores) for a signal to land mid-sweep, after the
+# first segment file (written 2 s after the first trial) is stored.
+HEAVY = ["algo=fat", "M=1", "n_seeds=40", "sheep.N=200", "world.max_steps=1500"]
+HEAVY_TRIALS = 120
 BAD = [
     ["M=null"],
     ["pattern.names=[]"],
@@ -68,7 +71,8 @@ def done(proc: subprocess.Popen) -> tuple[int, str, str]:
 
 
 def stored(results: Path) -> int:
-    return len(list(store.trials_root(results).rglob("*.parquet")))
+    """Trials stored in ``results`` (not files: a segment file holds many)."""
+    return store.count_trials(results)
 
 
 def last_line(err: str) -> str:
@@ -178,7 +182,7 @@ def signalled(work: Path, sig: signal.Signals) -> str:
     return (
         f"{sig.name}: exit {code}, stopped {took:.2f} s after the signal, {len(temps)} "
         f"temporary files; {last_line(err)}; rerun exit {code2}, ran {ran_counts(out)}, "
-        f"{stored(results)} of 36 stored"
+        f"{stored(results)} of {HEAVY_TRIALS} stored"
     )
 
 
@@ -241,7 +245,8 @@ def dask_loss(work: Path) -> str:
     code2, out, _ = done(sweep(*HEAVY, "executor=dask", f"results_dir={results}", cwd=work))
     return (
         f"dask scheduler lost: exit {code}, {took:.1f} s after the loss (executor.timeout=5); "
-        f"{last_line(err)}; rerun on a local cluster exit {code2}, {stored(results)} of 36 stored"
+        f"{last_line(err)}; rerun on a local cluster exit {code2}, "
+        f"{stored(results)} of {HEAVY_TRIALS} stored"
     )
 
 
