@@ -6,6 +6,7 @@ from __future__ import annotations
 import atexit
 import functools
 import math
+import threading
 import time
 from collections.abc import Iterator
 
@@ -67,10 +68,8 @@ def _join_queue_feeders() -> None:
     reference to the queue: its semaphores are then unlinked in that daemon thread. If
     the process exits between a semaphore's unlink and the message that unregisters it,
     loky's resource tracker reports it leaked and fails to remove it again."""
-    import threading
-
     for thread in threading.enumerate():
-        if thread.name == "QueueFeederThread" and thread is not threading.current_thread():
+        if thread.name == "QueueFeederThread":
             thread.join(FEEDER_JOIN_S)
 
 
