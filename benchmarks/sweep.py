@@ -109,9 +109,10 @@ def inside(seeds: int) -> tuple[str, float]:
     return line, outside
 
 
-def cold_rounds(tmp: Path, seeds: int, before: Path, rounds: int) -> None:
+def cold_rounds(tmp: Path, seeds: int, before: Path, rounds: int) -> Path:
     """Cold sweeps of the code now and of the checkout ``before``, alternating (the order
-    swapped each round), ``rounds`` of each: each printed, then the best of each."""
+    swapped each round), ``rounds`` of each: each printed, then the best of each.
+    Returns the store of ``before``'s first sweep."""
     codes = {"now": None, f"before ({before})": before.resolve()}
     seen = {name: [] for name in codes}
     for r in range(rounds):
@@ -130,6 +131,7 @@ def cold_rounds(tmp: Path, seeds: int, before: Path, rounds: int) -> None:
         f"cold best of {rounds}: now {now:.1f} s, before {old:.1f} s; now / before = "
         f"{now / old:.2f} (target <= 1: {'met' if now <= old else 'MISSED'})"
     )
+    return tmp / f"cold-0-{list(codes)[1][:3]}"
 
 
 def warm_only(results: Path, seeds: int, before: Path | None) -> None:
@@ -185,9 +187,9 @@ def main() -> None:
             f"(target <= 3 s: {'met' if warm <= 3 else 'MISSED'})"
         )
         if args.before:
-            cold_rounds(tmp, args.seeds, args.before, args.rounds)
+            stored_before = cold_rounds(tmp, args.seeds, args.before, args.rounds)
             sweep = [*SWEEP, f"n_seeds={args.seeds}"]
-            old_warm = run(tmp / "cold-0-bef", *sweep, code=args.before.resolve())
+            old_warm = run(stored_before, *sweep, code=args.before.resolve())
             print(
                 f"before ({args.before}): warm {old_warm:.1f} s; "
                 f"now / before = {warm / old_warm:.2f}"

@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import datetime
 import functools
+import itertools
 import os
 import subprocess
 import sys
@@ -253,15 +254,15 @@ class _ComposedAhead:
     nothing ahead: its main thread reads the store, and a thread composing beside it
     would only make each read wait for the GIL."""
 
-    upcoming: list = []  # (config loader, master config, overrides) of the batch's jobs
-    ahead: dict = {}  # (id(master config), overrides) -> Future of its config
+    loader = master = load = pool = None  # the batch's loader and master config; Hydra's call
+    after: dict = {}  # each job of the batch, (id(master config), overrides) -> the next one
+    ahead: dict = {}  # job -> Future of its config
     current = None  # the job whose config the launcher took last
-    load = None  # Hydra's own load_sweep_config
-    pool = None
 
     @classmethod
     def plan(cls, loader, master, batch) -> None:
-        cls.upcoming = [(loader, master, list(overrides)) for overrides in batch]
+        jobs = [(id(master), tuple(overrides)) for overrides in batch]
+        cls.loader, cls.master, cls.after = loader, master, dict(itertools.pairwise(jobs))
         cls.ahead, cls.current = {}, None
 
     @classmethod
@@ -285,13 +286,12 @@ class _ComposedAhead:
         """Start composing the config of the job after the current one, if any."""
         from concurrent.futures import ThreadPoolExecutor
 
-        jobs = [(id(master), tuple(overrides)) for _, master, overrides in cls.upcoming]
-        following = jobs.index(cls.current) + 1 if cls.current in jobs else len(jobs)
-        if following < len(jobs) and jobs[following] not in cls.ahead:
+        following = cls.after.get(cls.current)
+        if following is not None and following not in cls.ahead:
             if cls.pool is None:
                 cls.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="compose")
-            loader, master, overrides = cls.upcoming[following]
-            cls.ahead[jobs[following]] = cls.pool.submit(cls.load, loader, master, overrides)
+            overrides = list(following[1])
+            cls.ahead[following] = cls.pool.submit(cls.load, cls.loader, cls.master, overrides)
 
 
 def _parse_each_config_file_once() -> None:

@@ -203,12 +203,13 @@ def test_read_only_store(small, tmp_path):
 # --------------------------------------------------------------------------- signals
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
-    """SIGINT to the whole process group (as Ctrl-C sends it), SIGTERM to the sweep alone
-    (as a batch scheduler does)."""
+def interrupted_mid_sweep(tmp_path: Path, sig: signal.Signals, **cli_args):
+    """MID_SWEEP into tmp_path/results, sent ``sig`` once 2 trials are stored: SIGINT to
+    the whole process group (as Ctrl-C sends it), SIGTERM to the sweep alone (as a batch
+    scheduler does). Checks that it ends in the one line with nothing after it; returns
+    (process, exit code, seconds from the signal to the exit, trials stored)."""
     results = tmp_path / "results"
-    proc = cli(*MID_SWEEP, f"results_dir={results}", cwd=tmp_path)
+    proc = cli(*MID_SWEEP, f"results_dir={results}", cwd=tmp_path, **cli_args)
     deadline = time.monotonic() + 120
     while stored(results) < 2:
         assert proc.poll() is None, "the sweep finished before it could be interrupted"
@@ -218,10 +219,17 @@ def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
     os.killpg(proc.pid, sig) if sig == signal.SIGINT else proc.send_signal(sig)
     returncode, out, err = finish(proc)
     took = time.monotonic() - sent
-    assert returncode == code and took < 5, (took, err)
     n = stored(results)
     assert errors(err) == [f"interrupted: {n} trials stored, rerun the same command to continue"]
-    assert "warn" not in err.lower()
+    assert "warn" not in err.lower(), err
+    return proc, returncode, took, n
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
+    proc, returncode, took, n = interrupted_mid_sweep(tmp_path, sig)
+    assert returncode == code and took < 5, took
+    results = tmp_path / "results"
     assert leftovers(results) == []
     assert wait_gone(proc.pid) == [], "a worker outlived the sweep"
     if sig == signal.SIGINT:
@@ -235,20 +243,10 @@ def test_an_interrupted_sweep_waits_for_lokys_queue_threads(tmp_path):
     to the queue and unlink its semaphores as the process exits: the sweep must wait for
     it, or the resource tracker warns of a leaked semaphore. tests/slow_queue_feeder
     widens that race so that it happens every time."""
-    results = tmp_path / "results"
     widened = [str(Path(__file__).parent / "slow_queue_feeder"), os.environ.get("PYTHONPATH")]
     env = {"PYTHONPATH": os.pathsep.join(p for p in widened if p)}
-    proc = cli(*MID_SWEEP, f"results_dir={results}", cwd=tmp_path, env=env)
-    deadline = time.monotonic() + 120
-    while stored(results) < 2:
-        assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGTERM)
-    returncode, out, err = finish(proc)
+    _, returncode, _, _ = interrupted_mid_sweep(tmp_path, signal.SIGTERM, env=env)
     assert returncode == 143
-    n = stored(results)
-    assert errors(err) == [f"interrupted: {n} trials stored, rerun the same command to continue"]
-    assert "warn" not in err.lower(), err
 
 
 def test_a_signal_inside_the_resource_trackers_protocol_waits_for_its_end():
