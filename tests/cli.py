@@ -11,11 +11,13 @@ import pandas as pd
 from pipeline import store
 
 SMALL = ["n_seeds=2", "world.max_steps=150"]
-# 120 trials of about 0.1 s on 2 workers: the store's first timed flush (2 s after the first
-# result) comes seconds before the end, so a signal or kill sent once trials are stored
-# lands mid-sweep. (36 such trials end in 2.5 s: the first flush can come after the end.)
-MID_SWEEP = ["algo=fat", "M=1", "n_seeds=40", "sheep.N=200", "world.max_steps=1500"]
-MID_SWEEP_TRIALS = 120
+# 240 trials of 0.09 s on 2 workers (10.6 s of trials for 120 of them in session 8, and
+# half that when the machine ran quick): the store's first timed flush (2 s after the
+# first result) comes seconds before the end, so a signal or kill sent once trials are
+# stored lands mid-sweep. (With 120, a quick phase let CI's kill test find all 120 stored
+# at its first look; with 36, the first flush came after the end.)
+MID_SWEEP = ["algo=fat", "M=1", "n_seeds=80", "sheep.N=200", "world.max_steps=1500"]
+MID_SWEEP_TRIALS = 240
 RESULT_COLUMNS = [
     "algo",
     "pattern",
