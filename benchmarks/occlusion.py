@@ -34,7 +34,7 @@ REPEATS, ROUNDS = 3, 5
 @njit(cache=True)
 def _replay(part, path, shepherd_path, theta, r_shepherd, work, repeats):
     """part 0: distances and |N'_k|; 1: and the sort; 2: and occlusion_visible."""
-    distance, kept = work[2], work[7]
+    distance, kept = work[2], work[6]
     total = 0
     for _ in range(repeats):
         for t in range(path.shape[0]):
@@ -46,10 +46,9 @@ def _replay(part, path, shepherd_path, theta, r_shepherd, work, repeats):
                 for j in range(sheep.shape[0]):
                     n_seen += 0.0 < distance[j] < r_shepherd
                 if part == 1:
-                    kernel._sort_by_distance(work[8][k], distance, work[4])
+                    kernel._sort_by_distance(work[8][k], distance, work[3], work[5], work[1])
                 elif part == 2:
-                    own = work[:3] + (work[8][k],) + work[4:8]
-                    kernel.occlusion_visible(sheep, qx, qy, n_seen, theta, own)
+                    kernel.occlusion_visible(sheep, qx, qy, distance, n_seen, theta, work, k)
                 total += n_seen + kept[0]
     return total
 

@@ -36,6 +36,13 @@ from numba import njit
 from shepherding import kernel_cache
 from shepherding.algorithms import TARGET_RULES, lookup
 from shepherding.choices import check_trial
+from shepherding.kernel_bearing import (
+    BINNED_FROM,
+    bearing_bins,
+    bin_count,
+    reference_gap,
+    visible_by_bins,
+)
 from shepherding.kernel_grid import GRID_MIN_N, grid_pair_sums, grid_work, subtract4
 from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
@@ -321,10 +328,10 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
 
 def shepherd_work(N, M=1):
     """Scratch for the shepherd functions of M shepherds: [N] each (to_goal, seen (for
-    callers listing N'_k; the kernel needs only its size), distance, and for FAT-OCC
-    sheep by distance (a permutation), unit offsets x, unit offsets y, kept list, kept
-    flags), then every shepherd's own sheep by distance [M, N], kept from step to step
-    so that each step's sort starts nearly sorted."""
+    callers listing N'_k; FAT-OCC's sort uses it as scratch), distance, and for FAT-OCC
+    unit offsets x, unit offsets y, kept list, kept flags), FAT-OCC's bearing bins
+    (bearing_bins()), then every shepherd's own sheep by distance [M, N], kept from step
+    to step so that each step's sort starts nearly sorted."""
     by_distance = np.empty((M, N), np.int64)
     for k in range(M):
         by_distance[k] = np.arange(N)
@@ -332,11 +339,11 @@ def shepherd_work(N, M=1):
         np.empty(N),
         np.empty(N, np.int64),
         np.empty(N),
-        np.arange(N),
         np.empty(N),
         np.empty(N),
         np.empty(N, np.int64),
         np.empty(N, np.bool_),
+        bearing_bins(),
         by_distance,
     )
 
@@ -433,17 +440,33 @@ def _sort_key(distance, j):
 
 
 @njit(cache=True, error_model="numpy")
-def _sort_by_distance(order, distance, keys):
+def _sort_by_distance(order, distance, keys, buckets, spare):
     """Sort the permutation order [N] by (distance[j], j), a NaN counting as +inf: the
     unique order NumPy's stable argsort gives, whatever order it starts in. An
     insertion sort, about linear from the last step's order (sheep move little in a
-    step), on the keys gathered in order's order into keys [N] (scratch), so that its
-    inner loop reads them in a row; past 8 N moves (a fresh or a shuffled start) a
-    heapsort of the rest instead."""
+    step); past 8 N moves (a fresh or shuffled start, or a large flock, whose sheep
+    pass each other in distance every step) the sheep are put in order of distance
+    bucket (:func:`_bucket_by_distance`), which leaves the insertion sort only the
+    sheep sharing a bucket, and past 8 N moves of that a heapsort. (A first limit of
+    2 N made N = 50 slower: its sorts often need a few N moves.) keys [N] (float),
+    buckets [N] and spare [N] (int): scratch."""
+    N = order.shape[0]
+    if _insertion_sort(order, distance, keys, 8 * N):
+        return
+    _bucket_by_distance(order, distance, buckets, spare)
+    if not _insertion_sort(order, distance, keys, 8 * N):
+        _heap_sort(keys[:N], order)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _insertion_sort(order, distance, keys, limit):
+    """Insertion-sort order [N] by (distance[j], j) on the keys gathered in its order
+    into keys [N] (so the inner loop reads them in a row): True when sorted, False
+    after more than ``limit`` moves, order and keys then still paired."""
     N = order.shape[0]
     for m in range(N):
         keys[m] = _sort_key(distance, order[m])
-    moves, limit = 0, 8 * N
+    moves = 0
     for m in range(1, N):
         d, e = keys[m], keys[m - 1]
         if e < d:  # in place already
@@ -461,8 +484,37 @@ def _sort_by_distance(order, distance, keys):
         keys[slot], order[slot] = d, j
         moves += m - slot
         if moves > limit:
-            _heap_sort(keys[:N], order)
-            return
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _bucket_by_distance(order, distance, buckets, spare):
+    """order [N] = the sheep by bucket of distance, N equal buckets from 0 to the
+    largest finite key (the infinite in the last), lowest index first in a bucket:
+    a counting sort. The bucket never decreases with the key, so only sheep sharing
+    a bucket can still be out of order. buckets, spare [N]: scratch."""
+    N = order.shape[0]
+    largest = 0.0
+    for j in range(N):
+        key = _sort_key(distance, j)
+        if key < math.inf:
+            largest = max(largest, key)
+    scale = (N - 1) / largest if largest > 0.0 else 0.0
+    for b in range(N):
+        buckets[b] = 0
+    for j in range(N):
+        at = _sort_key(distance, j) * scale  # NaN for an infinite key with scale 0
+        b = int(at) if at < N - 1 else N - 1
+        spare[j] = b
+        buckets[b] += 1
+    total = 0
+    for b in range(N):  # buckets[b]: the first place of bucket b
+        buckets[b], total = total, total + buckets[b]
+    for j in range(N):
+        b = spare[j]
+        order[buckets[b]] = j
+        buckets[b] += 1
 
 
 @njit(cache=True, error_model="numpy")
@@ -503,20 +555,13 @@ def _before(d, j, e, ell):
 
 
 @njit(cache=True, error_model="numpy")
-def _reference_gap(ax, ay, bx, by):
-    """|angle(exp(i (atan2(a) - atan2(b))))|, the reference's wrapped bearing gap."""
-    gap = math.atan2(ay, ax) - math.atan2(by, bx)
-    return abs(math.atan2(math.sin(gap), math.cos(gap)))
+def occlusion_visible(sheep, qx, qy, distance, n_seen, theta, work, k):
+    """N'_k,occ of FAT-OCC (Section 4.2.3) for shepherd k at (qx, qy): sets work's kept[j].
 
-
-@njit(cache=True, error_model="numpy")
-def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
-    """N'_k,occ of FAT-OCC (Section 4.2.3) for the shepherd at (qx, qy): sets kept[j].
-
-    work's distance[j] = |p_j - q_k| for every sheep, of which n_seen are in N'_k
+    distance[j] = |p_j - q_k| for every sheep, of which n_seen are in N'_k
     (0 < distance < r'). Visit those nearest first (lowest index on ties, the
-    reference's stable sort: work's permutation of the sheep is sorted by distance, and
-    N'_k is the n_seen after those at distance 0) and keep one iff its bearing
+    reference's stable sort: shepherd k's permutation of the sheep in work is sorted by
+    distance, and N'_k is the n_seen after those at distance 0) and keep one iff its bearing
     atan2(p_j - q_k) differs by more than theta, wrapped into [-pi, pi], from that of
     every sheep kept so far. The wrapped gap is the angle between the unit offsets, so
     for theta < pi the test is their dot product < cos(theta); within _GAP_GUARD of the
@@ -527,11 +572,22 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
     Each pair's test decides alone, so a sheep's tests against the kept are first only
     counted, without a branch (a loop that vectorises): any dot above the guard band
     hides it, none within the band or above keeps it, and only a dot within the band
-    sends it through the pair-by-pair tests. The same sets, with few mispredicted
-    branches (which, not arithmetic, were FAT-OCC's cost).
+    sends it through the pair-by-pair tests. When
+    :func:`shepherding.kernel_bearing.bin_count` allows, only the kept sheep filed in the
+    bearing bins around the sheep's own are tested
+    (:func:`shepherding.kernel_bearing.visible_by_bins`): every other kept sheep is
+    certainly clear of it.
     """
-    _, _, distance, by_distance, unit_x, unit_y, kept_list, kept = work[:8]
-    _sort_by_distance(by_distance, distance, unit_x)  # unit_x: free until the offsets
+    seen, unit_x, unit_y, kept_list, kept, bins = (
+        work[1],
+        work[3],
+        work[4],
+        work[5],
+        work[6],
+        work[7],
+    )
+    by_distance = work[8][k]
+    _sort_by_distance(by_distance, distance, unit_x, kept_list, seen)  # scratch till the visit
     first = 0
     while first < by_distance.shape[0] and distance[by_distance[first]] == 0.0:
         first += 1
@@ -541,11 +597,31 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
         inverse = 1.0 / distance[j]
         unit_x[m] = (sheep[j, 0] - qx) * inverse
         unit_y[m] = (sheep[j, 1] - qy) * inverse
-    cos_theta = math.cos(theta)
+    low, high = math.cos(theta) - _GAP_GUARD, math.cos(theta) + _GAP_GUARD
     by_cosine = theta < math.pi
-    low, high = cos_theta - _GAP_GUARD, cos_theta + _GAP_GUARD
     n_kept = 0  # the kept: kept_list[:n_kept], their unit offsets in unit_x/y[:n_kept]
     for m in range(n_seen):
+        if n_kept == BINNED_FROM and by_cosine:
+            n_bins = bin_count(theta, low)
+            if n_bins > 0:  # the rest by bearing bins
+                visible_by_bins(
+                    sheep,
+                    qx,
+                    qy,
+                    order,
+                    m,
+                    n_kept,
+                    theta,
+                    low,
+                    high,
+                    n_bins,
+                    unit_x,
+                    unit_y,
+                    kept,
+                    kept_list,
+                    bins,
+                )
+                return
         j = order[m]
         jx, jy = unit_x[m], unit_y[m]
         hidden, unsure = 0, 0
@@ -563,7 +639,7 @@ def occlusion_visible(sheep, qx, qy, n_seen, theta, work):
                         continue
                 ax, ay = sheep[j, 0] - qx, sheep[j, 1] - qy
                 bx, by = sheep[ell, 0] - qx, sheep[ell, 1] - qy
-                if not _reference_gap(ax, ay, bx, by) > theta:
+                if not reference_gap(ax, ay, bx, by) > theta:
                     hidden += 1
                     break
         visible = hidden == 0  # kept without a branch: slot n_kept <= m is free
@@ -582,15 +658,14 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
     +0 for those outside the set, and the sums then run over all j in increasing j:
     the same sums as over the set alone (a sum started at +0 is never -0, and x + 0 = x
     for every other x), with the quotients taken in vector registers."""
-    to_goal, seen, _, _, unit_x, unit_y, kept_list, kept, by_distance = work
+    unit_x, unit_y, kept = work[3], work[4], work[6]
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     if occluded:
         n_seen = 0
         for j in range(N):  # |N'_k(t)|
             n_seen += 0.0 < distance[j] < r_shepherd
-        own = (to_goal, seen, distance, by_distance[k], unit_x, unit_y, kept_list, kept)
-        occlusion_visible(sheep, qx, qy, n_seen, model[THETA], own)
+        occlusion_visible(sheep, qx, qy, distance, n_seen, model[THETA], work, k)
     flat, n = _flat(sheep), 0
     for j in range(N):  # every sheep's term, without a branch: the quotients vectorise
         d = distance[j]

@@ -25,6 +25,7 @@ PACKAGE = Path(__file__).resolve().parent
 KERNEL_MODULES = (
     "kernel",
     "kernel_grid",
+    "kernel_bearing",
     "kernel_cache",
     "algorithms",
     "params",

@@ -16,7 +16,7 @@ import pytest
 
 from shepherding import ALGORITHMS, Params, initial_state, step
 from shepherding.kernel import (
-    _reference_gap,
+    _bucket_by_distance,
     _sort_by_distance,
     occlusion_visible,
     pack_model,
@@ -28,6 +28,7 @@ from shepherding.kernel import (
     simulate_fast,
     step_fast_py,
 )
+from shepherding.kernel_bearing import reference_gap
 from shepherding.kernel_grid import GRID_MIN_N, build_grid, grid_work, later_partners
 from shepherding.shepherds import visible_under_occlusion
 from shepherding.simulation import _simulate_reference
@@ -164,14 +165,12 @@ def _occlusion_kernel(offsets, theta, start=None):
     N = len(offsets)
     work = shepherd_work(N)
     if start is not None:
-        work[3][:] = start
+        work[-1][0] = start
     distance = np.linalg.norm(offsets, axis=-1)
     seen = np.flatnonzero((distance > 0) & (distance < PARAMS.r_shepherd))
-    work[1][: len(seen)] = seen
-    work[2][:] = distance
-    occlusion_visible(offsets, 0.0, 0.0, len(seen), theta, work)
+    occlusion_visible(offsets, 0.0, 0.0, distance, len(seen), theta, work, 0)
     kept = np.zeros(N, bool)
-    kept[seen] = work[7][seen]
+    kept[seen] = work[6][seen]
     return kept, (distance > 0) & (distance < PARAMS.r_shepherd)
 
 
@@ -191,7 +190,7 @@ def _pairwise_rule(offsets, seen, theta):
             if theta < math.pi and dot > math.cos(theta) + 1e-9:
                 visible = False
                 break
-            if not _reference_gap.py_func(*offsets[j], *offsets[ell]) > theta:
+            if not reference_gap.py_func(*offsets[j], *offsets[ell]) > theta:
                 visible = False
                 break
         kept[j] = visible
@@ -240,9 +239,38 @@ def test_sort_by_distance_is_numpy_stable_argsort_from_any_start():
         distance[rng.random(n) < 0.05] = np.nan
         distance[rng.random(n) < 0.05] = np.inf
         order = rng.permutation(n)
-        _sort_by_distance(order, distance, np.empty(n))
+        _sort_by_distance(order, distance, np.empty(n), *np.empty((2, n), np.int64))
         key = np.where(np.isnan(distance), np.inf, distance)
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
+
+
+def test_distance_buckets_leave_only_ties_within_a_bucket_to_sort():
+    """From a shuffled order, the counting sort by distance bucket leaves the sheep in
+    order but for pairs sharing a bucket (about n / 4 inversions for uniform distances,
+    against n^2 / 4 before); the sheep at inf or NaN come last, in index order."""
+    rng = np.random.default_rng(12)
+    n = 2000
+    distance = 100 * rng.random(n)
+    distance[[7, 3]] = np.inf, np.nan
+    order, buckets, spare = rng.permutation(n), *np.empty((2, n), np.int64)
+    _bucket_by_distance(order, distance, buckets, spare)
+    np.testing.assert_array_equal(np.sort(order), np.arange(n))
+    tail = list(order[-3:])  # the last bucket: the farthest finite sheep, 3 and 7
+    assert tail.index(3) < tail.index(7) and np.argmax(np.nan_to_num(distance, posinf=0)) in tail
+    finite = distance[order[np.isfinite(distance[order])]]
+    inversions = int((finite[:, None] > finite[None, :])[np.triu_indices(n - 2, 1)].sum())
+    assert inversions < n / 2
+
+
+def test_sort_by_distance_of_a_flock_in_one_bucket_is_numpy_stable_argsort():
+    """A far sheep puts the rest of the flock in the first distance bucket, nearest last
+    by index: the bucket pass leaves all their order to do, and the heapsort does it."""
+    for n in (20, 200, 2000):
+        distance = np.linspace(50.0, 10.0, n)
+        distance[n // 2] = 1e300
+        for order in (np.arange(n), np.arange(n)[::-1].copy()):
+            _sort_by_distance(order, distance, np.empty(n), *np.empty((2, n), np.int64))
+            np.testing.assert_array_equal(order, np.argsort(distance, kind="stable"))
 
 
 @pytest.mark.parametrize("theta", [0.0, 0.05, 0.3])

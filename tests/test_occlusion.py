@@ -116,10 +116,8 @@ def test_the_sets_of_an_n_500_trial_equal_the_reference_step_after_step():
             offsets = path.sheep[t] - path.shepherds[t, k]
             distance = np.linalg.norm(offsets, axis=-1)
             seen = (distance > 0) & (distance < params.r_shepherd)
-            work[1][: seen.sum()] = np.flatnonzero(seen)
-            work[2][:] = distance
-            occlusion_visible(offsets, 0.0, 0.0, int(seen.sum()), params.theta, work)
-            kept = seen & work[7]
+            occlusion_visible(offsets, 0.0, 0.0, distance, int(seen.sum()), params.theta, work, 0)
+            kept = seen & work[6]
             assert seen.sum() > 100 and 0 < kept.sum() < seen.sum()
             reference = visible_under_occlusion(offsets, seen, params.theta)
             np.testing.assert_array_equal(kept, reference)
@@ -134,6 +132,6 @@ def test_sort_with_a_keys_buffer_is_numpy_stable_argsort():
         distance[rng.random(n) < 0.1] = np.nan
         keys = np.full(n, np.nan) if trial % 3 else rng.normal(size=n)
         order = rng.permutation(n)
-        _sort_by_distance(order, distance, keys)
+        _sort_by_distance(order, distance, keys, *np.empty((2, n), np.int64))
         key = np.where(np.isnan(distance), np.inf, distance)
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
