@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import joblib
 
-from pipeline.trial_rows import TrialSpec, trial_rows
+from pipeline.trial_rows import TrialSpec, load_kernel, trial_rows
 from shepherding.results import METRICS
 
 HEARTBEAT_S = 1.0  # how often a dask sweep checks that its scheduler and workers are there
@@ -40,18 +40,19 @@ def checked(results: Iterator[list[dict]]) -> Iterator[list[dict]]:
         yield rows
 
 
-def shutdown(kill: bool = True) -> None:
+def shutdown() -> None:
     """End every worker this process started (joblib's loky pool, dask clients) and wait
-    until they and their threads are gone. ``kill`` (a failed or interrupted sweep) stops
-    them mid-trial. Waiting matters even then: a signal arriving as the sweep exits would
-    otherwise leave workers holding its stdout and stderr until loky's idle timeout
-    (300 s), and a queue thread still ending as the process exits leaves loky's resource
-    tracker warning of a "leaked semlock" (:func:`_join_queue_feeders`)."""
+    until they and their threads are gone. The pool's workers are killed, mid-trial in
+    a failed or interrupted sweep, idle at a sweep's end (0.06 s, where letting them
+    exit took 0.38 s). Waiting matters even then: a signal arriving as the sweep exits
+    would otherwise leave workers holding its stdout and stderr until loky's idle
+    timeout (300 s), and a queue thread still ending as the process exits leaves loky's
+    resource tracker warning of a "leaked semlock" (:func:`_join_queue_feeders`)."""
     from joblib.externals.loky import reusable_executor
 
     executor = reusable_executor._executor  # the pool joblib's loky backend reuses, if any
     if executor is not None:
-        executor.shutdown(wait=True, kill_workers=kill)
+        executor.shutdown(wait=True, kill_workers=True)
         _join_queue_feeders()
     if dask_client.cache_info().currsize:
         for client in _clients:
@@ -83,6 +84,26 @@ def batches(specs: list[TrialSpec], batch_size: int, workers: int) -> list[list[
         chunks.append(specs[start : start + size])
         start += size
     return chunks
+
+
+def start_local_workers(n_jobs: int) -> threading.Thread:
+    """Start the loky pool :func:`run_local` will use, in a daemon thread, each worker
+    loading the compiled kernel (:func:`pipeline.trial_rows.load_kernel`), while Hydra
+    starts in the main thread: a worker's start and first trial (0.5 s, mostly numba's
+    import and cache) then overlap Hydra's (1.8 s) instead of following it. Whatever
+    stops it (an interrupted or failed sweep shutting the pool down) ends it silently:
+    the sweep reports for itself."""
+
+    def start() -> None:
+        try:
+            with joblib.parallel_config(backend="loky"):
+                joblib.Parallel(n_jobs=n_jobs)(joblib.delayed(load_kernel)() for _ in range(n_jobs))
+        except BaseException:  # noqa: BLE001 - the sweep, not this thread, says what went wrong
+            pass
+
+    thread = threading.Thread(target=start, name="start-workers", daemon=True)
+    thread.start()
+    return thread
 
 
 def run_local(specs: list[TrialSpec], n_jobs: int, batch_size: int) -> Iterator[list[dict]]:

@@ -29,7 +29,7 @@ from omegaconf import OmegaConf
 
 import shepherding
 from pipeline import compact, console, executors, store
-from pipeline.config import preflight, robustness_label, skip_note, trial_specs
+from pipeline.config import CONF_DIR, preflight, robustness_label, skip_note, trial_specs
 from pipeline.executors import ExecutorLostError, checked, run_dask, run_local
 from pipeline.stopping import (
     Interrupted,
@@ -319,19 +319,46 @@ def _parse_each_config_file_once() -> None:
     OmegaConf.load = staticmethod(load_once)
 
 
+# Hydra's flags with which it runs no job.
+NO_JOB_FLAGS = ("-c", "--cfg", "-h", "--help", "--hydra-help", "-i", "--info", "--version")
+NO_JOB_FLAGS += ("-sc", "--shell-completion")
+
+
+def local_workers_to_start(argv: list[str], overrides: dict) -> int:
+    """How many local workers to start before Hydra does: the sweep's n_jobs when every
+    job runs on the local executor into one store that holds no trial yet (so every
+    job has trials to run), else 0 (a store with trials may need no worker at all; a
+    --cfg, --info or --help run, no job)."""
+    if any(a.split("=")[0] in NO_JOB_FLAGS for a in argv):
+        return 0
+    defaults = OmegaConf.load(CONF_DIR / "config.yaml")
+    (results_dir, *more) = overrides.get("results_dir", [defaults.results_dir])
+    if more or overrides.get("executor", ["local"]) != ["local"]:
+        return 0
+    if next(store.trials_root(results_dir).rglob("*.parquet"), None) is not None:
+        return 0
+    n_jobs = overrides.get(
+        "executor.n_jobs", [OmegaConf.load(CONF_DIR / "executor/local.yaml").n_jobs]
+    )
+    return n_jobs[0] if len(n_jobs) == 1 else 0
+
+
 def main() -> None:
     start = time.perf_counter()
     # A sweep that stops early cancels joblib's queued batches on purpose: no warning.
     warnings.filterwarnings("ignore", "[0-9]+ tasks (have been|which were)")
     with signals_raise_interrupted():
         try:
-            os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(preflight(sys.argv[1:])))
+            overrides = preflight(sys.argv[1:])
+            os.environ[console.SWEPT_ENV] = ",".join(console.swept_keys(overrides))
+            n_jobs = local_workers_to_start(sys.argv[1:], overrides)
+            if n_jobs:
+                executors.start_local_workers(n_jobs)
             _compose_each_job_once()
             _parse_each_config_file_once()
             _hydra_job()
             for line in compact.compact_deferred().lines():  # the folders the jobs left loose
                 print(line, file=sys.stderr)
-            executors.shutdown(kill=False)
         except ValueError as err:  # preflight's, or Hydra's own refusal of its arguments
             sys.exit(f"error: {err}")
         except Interrupted as stop:

@@ -7,11 +7,12 @@ what they are sent.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import time
 
-from shepherding import MODEL_VERSION, Params, simulate
+from shepherding import ALGORITHMS, MODEL_VERSION, Params, simulate
 from shepherding.algorithms import lookup
 from shepherding.placement import canonical
 from shepherding.results import metric_values
@@ -36,11 +37,13 @@ class TrialSpec:
         params = canonical(self.pattern, lookup(self.algo).canonical(self.params))
         object.__setattr__(self, "params", params)
 
-    @property
+    @functools.cached_property
     def key(self) -> str:
         """Stable hash of what determines the trial: algorithm name (for a plug-in rule,
         module:function@version), placement, M, seed, the parameters it reads and
-        model_version.
+        model_version. Computed once: the sweep's main process needs it to look the trial
+        up, and a worker sent the spec gets it with it (the JSON and hash took a tenth of
+        a trial's time outside the kernel).
 
         The robustness fields enter only when they differ from their defaults
         (:meth:`shepherding.Params.identity`), and the fields the algorithm does not read
@@ -93,3 +96,11 @@ def trial_row(spec: TrialSpec) -> dict:
 def trial_rows(specs: list[TrialSpec]) -> list[dict]:
     """The rows of several trials, computed in order (one task for an executor)."""
     return [trial_row(spec) for spec in specs]
+
+
+def load_kernel() -> None:
+    """Load the compiled kernel into this process (numba's import and its cached
+    functions, 0.5 s), as a worker's first trial would: one step of a paper trial, of
+    the first algorithm of the table the kernel runs."""
+    algorithm = next(name for name in ALGORITHMS if "fast" in lookup(name).backends)
+    simulate(algorithm, 1, "bottom_left", 0, Params(max_steps=1), backend="fast")

@@ -211,3 +211,25 @@ def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, mon
         ["algo=proposed", "M=1"],
         ["algo=proposed", "M=2"],
     ]
+
+
+def test_workers_start_with_hydra_only_for_a_local_sweep_into_an_empty_store(tmp_path):
+    """The pool starts beside Hydra's start-up only when every job will have trials to
+    run on it: the local executor, one store, no trial stored yet, and a job to run."""
+    from pipeline.config import preflight
+    from pipeline.run import local_workers_to_start
+
+    def workers(*argv):
+        return local_workers_to_start(list(argv), preflight(list(argv)))
+
+    fresh = f"results_dir={tmp_path / 'fresh'}"
+    assert workers("-m", "algo=proposed,fat", fresh) == 2  # conf/executor/local.yaml
+    assert workers("--multirun", "executor.n_jobs=3", fresh) == 3
+    assert workers("-m", "executor.n_jobs=1,2", fresh) == 0
+    assert workers("executor=dask", fresh) == 0
+    assert workers("--cfg", "job", fresh) == 0 and workers("-c", "job", fresh) == 0
+    assert workers("-m", f"results_dir={tmp_path / 'a'},{tmp_path / 'b'}") == 0
+    folder = store.partition_dir(tmp_path / "fresh", "proposed", "bottom_left", 1)
+    folder.mkdir(parents=True)
+    (folder / "part-0.parquet").write_bytes(b"")
+    assert workers("-m", "algo=proposed,fat", fresh) == 0
