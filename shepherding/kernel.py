@@ -7,7 +7,8 @@ bearing test aside (see :func:`occlusion_visible`). Compiled with ``cache=True``
 without fastmath or threads, so a trial is bit-for-bit repeatable.
 
 Layout: :func:`sheep_moves`, :func:`shepherd_moves` (per shepherd: :func:`observe` its
-noisy view, :func:`_prepare` and :func:`_target`, FAT-OCC's :func:`occlusion_visible`),
+noisy view, :func:`_prepare` and :func:`_target`, FAT-OCC's :func:`occlusion_visible`,
+its bearing bins in :mod:`shepherding.kernel_bearing`),
 :func:`advance` (one synchronous step in place; with params.update "sequential" the
 harness's in-turn step, :func:`_advance_in_turn`, on paths of its own: the synchronous
 ones are untouched) and :func:`run_steps` (the loop over a range of steps;
