@@ -11,6 +11,11 @@ it has gathered enough loose files, else once at the end of the sweep.
 
 from __future__ import annotations
 
+from pipeline import stopping
+
+if __name__ == "__main__":  # before the imports below: a second of Hydra, pandas, pyarrow
+    stopping.stop_at_once_while_starting()
+
 import copy
 import datetime
 import functools

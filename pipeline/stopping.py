@@ -11,6 +11,7 @@ import contextlib
 import errno
 import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 
@@ -87,6 +88,19 @@ def write_error(err: OSError) -> str | None:
 
 def interrupted_line() -> str:
     return f"interrupted: {Tally.stored} trials stored, rerun the same command to continue"
+
+
+def stop_at_once_while_starting() -> None:
+    """Until :func:`signals_raise_interrupted` takes over: a SIGINT or SIGTERM during the
+    sweep's imports (most of a second, with nothing started or written) ends it at once
+    in the one line and the shell's exit code, not in a KeyboardInterrupt traceback."""
+
+    def stop(signum, frame) -> None:
+        print(interrupted_line(), file=sys.stderr, flush=True)
+        os._exit(128 + signum)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
 
 
 def cannot_write_line(where, err: OSError, missing: int | None = None) -> str:

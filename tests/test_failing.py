@@ -238,6 +238,37 @@ def test_signal_stops_in_one_line_and_rerun_completes(tmp_path, sig, code):
         assert len(table(results)) == MID_SWEEP_TRIALS
 
 
+def _catches(pid: int, sig: signal.Signals) -> bool:
+    """Whether process pid has a handler of its own for ``sig`` (/proc's SigCgt mask)."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    caught = int(
+        next(line for line in status.splitlines() if line.startswith("SigCgt:")).split()[1], 16
+    )
+    return bool(caught >> (sig - 1) & 1)
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_the_sweep_imports_stops_it_in_one_line(tmp_path, sig, code):
+    """A signal in the sweep's first second, while it imports Hydra, pandas and pyarrow
+    (Python catches SIGTERM only once the sweep's own handler is in, so that is the
+    moment to send it, and pyarrow's library not yet loaded shows it is still
+    importing): the one line and the shell's exit code, no traceback."""
+    proc = cli("-m", "algo=proposed,fat", f"results_dir={tmp_path / 'results'}", cwd=tmp_path)
+    deadline = time.monotonic() + 30
+    while not _catches(proc.pid, signal.SIGTERM):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.001)
+    importing = "libarrow" not in Path(f"/proc/{proc.pid}/maps").read_text()
+    os.kill(proc.pid, sig)
+    assert importing, "the sweep caught signals only once its imports were done"
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == code
+    assert err.splitlines() == [
+        "interrupted: 0 trials stored, rerun the same command to continue"
+    ], err
+    assert not (tmp_path / "results").exists()
+
+
 def test_an_interrupted_sweep_waits_for_lokys_queue_threads(tmp_path):
     """loky never joins its task queue's feeder thread, which may drop the last reference
     to the queue and unlink its semaphores as the process exits: the sweep must wait for
