@@ -352,6 +352,7 @@ def main() -> None:
     start = time.perf_counter()
     # A sweep that stops early cancels joblib's queued batches on purpose: no warning.
     warnings.filterwarnings("ignore", "[0-9]+ tasks (have been|which were)")
+    stopping.python_signals()  # the early handler's work is done: the imports are in
     with signals_raise_interrupted():
         try:
             overrides = preflight(sys.argv[1:])

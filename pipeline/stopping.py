@@ -91,9 +91,10 @@ def interrupted_line() -> str:
 
 
 def stop_at_once_while_starting() -> None:
-    """Until :func:`signals_raise_interrupted` takes over: a SIGINT or SIGTERM during the
-    sweep's imports (most of a second, with nothing started or written) ends it at once
-    in the one line and the shell's exit code, not in a KeyboardInterrupt traceback."""
+    """Until :func:`python_signals` (then :func:`signals_raise_interrupted`) takes over: a
+    SIGINT or SIGTERM during the sweep's imports (most of a second, with nothing started
+    or written) ends it at once in the one line and the shell's exit code, not in a
+    KeyboardInterrupt traceback."""
 
     def stop(signum, frame) -> None:
         print(interrupted_line(), file=sys.stderr, flush=True)
@@ -114,3 +115,12 @@ def cannot_write_line(where, err: OSError, missing: int | None = None) -> str:
         f"error: cannot write {where}: {reason}; {Tally.stored} trials stored{todo}: "
         "make the store writable or choose another results_dir"
     )
+
+
+def python_signals() -> None:
+    """Python's own handling of SIGINT (KeyboardInterrupt) and SIGTERM (the default: the
+    process ends) again, so that a signal after the sweep's end, once
+    :func:`signals_raise_interrupted` has given back what it found, does not claim to
+    have interrupted it."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
