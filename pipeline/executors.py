@@ -86,11 +86,11 @@ def batches(specs: list[TrialSpec], batch_size: int, workers: int) -> list[list[
     return chunks
 
 
-def start_local_workers(n_jobs: int) -> threading.Thread:
+def start_local_workers(n_jobs: int) -> None:
     """Start the loky pool :func:`run_local` will use, in a daemon thread, each worker
     loading the compiled kernel (:func:`pipeline.trial_rows.load_kernel`), while Hydra
     starts in the main thread: a worker's start and first trial (0.5 s, mostly numba's
-    import and cache) then overlap Hydra's (1.8 s) instead of following it. Whatever
+    import and cache) then overlap Hydra's start-up instead of following it. Whatever
     stops it (an interrupted or failed sweep shutting the pool down) ends it silently:
     the sweep reports for itself."""
 
@@ -101,9 +101,7 @@ def start_local_workers(n_jobs: int) -> threading.Thread:
         except BaseException:  # noqa: BLE001 - the sweep, not this thread, says what went wrong
             pass
 
-    thread = threading.Thread(target=start, name="start-workers", daemon=True)
-    thread.start()
-    return thread
+    threading.Thread(target=start, name="start-workers", daemon=True).start()
 
 
 def run_local(specs: list[TrialSpec], n_jobs: int, batch_size: int) -> Iterator[list[dict]]:

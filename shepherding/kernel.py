@@ -454,7 +454,7 @@ def _sort_by_distance(order, distance, keys, buckets, spare):
     N = order.shape[0]
     if _insertion_sort(order, distance, keys, 8 * N):
         return
-    _bucket_by_distance(order, distance, buckets, spare)
+    _bucket_by_distance(order, distance, keys, buckets, spare)
     if not _insertion_sort(order, distance, keys, 8 * N):
         _heap_sort(keys[:N], order)
 
@@ -490,22 +490,23 @@ def _insertion_sort(order, distance, keys, limit):
 
 
 @njit(cache=True, error_model="numpy")
-def _bucket_by_distance(order, distance, buckets, spare):
+def _bucket_by_distance(order, distance, keys, buckets, spare):
     """order [N] = the sheep by bucket of distance, N equal buckets from 0 to the
     largest finite key (the infinite in the last), lowest index first in a bucket:
     a counting sort. The bucket never decreases with the key, so only sheep sharing
-    a bucket can still be out of order. buckets, spare [N]: scratch."""
+    a bucket can still be out of order. keys [N] (sheep j's key, by j), buckets,
+    spare [N]: scratch."""
     N = order.shape[0]
     largest = 0.0
     for j in range(N):
-        key = _sort_key(distance, j)
+        keys[j] = key = _sort_key(distance, j)
         if key < math.inf:
             largest = max(largest, key)
     scale = (N - 1) / largest if largest > 0.0 else 0.0
     for b in range(N):
         buckets[b] = 0
     for j in range(N):
-        at = _sort_key(distance, j) * scale  # NaN for an infinite key with scale 0
+        at = keys[j] * scale  # NaN for an infinite key with scale 0
         b = int(at) if at < N - 1 else N - 1
         spare[j] = b
         buckets[b] += 1

@@ -22,6 +22,7 @@ from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 from shepherding import kernel_cache
+from shepherding.kernel_grid import _splat
 
 kernel_cache.install()  # before the decorators below
 
@@ -123,11 +124,7 @@ def _count_tests16(typingctx, slots, first, jx, jy, low, high):
             return builder.load(slot, align=8)
 
         def splat(value):
-            lanes = ir.VectorType(ir.IntType(32), 16)
-            one = builder.insert_element(
-                ir.Constant(doubles, ir.Undefined), value, lanes.element(0)
-            )
-            return builder.shuffle_vector(one, one, ir.Constant(lanes, [0] * 16))
+            return _splat(builder, doubles, value)
 
         x, y = load(args[1]), load(builder.add(args[1], row))
         dot = builder.fadd(builder.fmul(splat(args[2]), x), builder.fmul(splat(args[3]), y))

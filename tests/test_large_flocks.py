@@ -253,7 +253,7 @@ def test_distance_buckets_leave_only_ties_within_a_bucket_to_sort():
     distance = 100 * rng.random(n)
     distance[[7, 3]] = np.inf, np.nan
     order, buckets, spare = rng.permutation(n), *np.empty((2, n), np.int64)
-    _bucket_by_distance(order, distance, buckets, spare)
+    _bucket_by_distance(order, distance, np.empty(n), buckets, spare)
     np.testing.assert_array_equal(np.sort(order), np.arange(n))
     tail = list(order[-3:])  # the last bucket: the farthest finite sheep, 3 and 7
     assert tail.index(3) < tail.index(7) and np.argmax(np.nan_to_num(distance, posinf=0)) in tail
