@@ -91,6 +91,8 @@ def inside(seeds: int) -> tuple[str, float]:
         finally:
             spent[0] += time.process_time() - start
 
+    for spec in specs:  # the sweep's main process hashes the keys; a worker gets them
+        spec.key  # noqa: B018 - a cached property, computed here
     trial_rows(specs[:4])  # the kernel loaded and its first calls made
     kernel.run_steps, spent[0] = timed, 0.0
     try:

@@ -26,18 +26,25 @@ class ExecutorLostError(Exception):
 
 def checked(results: Iterator[list[dict]]) -> Iterator[list[dict]]:
     """``results`` with every row checked finite before it can be stored: a NaN or an
-    infinity (e.g. from shepherd.d4=1e308 overflowing) is an error naming the trial."""
-    for rows in results:
-        for row in rows:
-            for field in NUMERIC_METRICS:
-                value = row[field]
-                if not math.isfinite(value):
-                    raise ValueError(
-                        f"trial algo={row['algo']} pattern={row['pattern']} M={row['M']} "
-                        f"seed={row['seed']} gave {field}={value}: its parameters overflow "
-                        "the model (nothing of it was stored); use smaller values"
-                    )
-        yield rows
+    infinity (e.g. from shepherd.d4=1e308 overflowing) is an error naming the trial.
+    However it ends, ``results`` is closed then, in this thread: an error's traceback
+    would otherwise keep a joblib generator alive past the pool's shutdown, and its
+    clean-up then raced the pool's (loky's resource tracker once printed a KeyError
+    traceback for joblib's temporary folder)."""
+    try:
+        for rows in results:
+            for row in rows:
+                for field in NUMERIC_METRICS:
+                    value = row[field]
+                    if not math.isfinite(value):
+                        raise ValueError(
+                            f"trial algo={row['algo']} pattern={row['pattern']} M={row['M']} "
+                            f"seed={row['seed']} gave {field}={value}: its parameters "
+                            "overflow the model (nothing of it was stored); use smaller values"
+                        )
+            yield rows
+    finally:
+        getattr(results, "close", lambda: None)()
 
 
 def shutdown() -> None:
@@ -104,14 +111,24 @@ def start_local_workers(n_jobs: int) -> None:
     threading.Thread(target=start, name="start-workers", daemon=True).start()
 
 
-def run_local(specs: list[TrialSpec], n_jobs: int, batch_size: int) -> Iterator[list[dict]]:
+def run_local(
+    specs: list[TrialSpec], n_jobs: int, batch_size: int, dispatched: threading.Event
+) -> Iterator[list[dict]]:
     """joblib worker processes (loky); the pool and each worker's loaded kernel are kept
-    across calls, so the numba kernel is loaded once per worker, not per trial."""
+    across calls, so the numba kernel is loaded once per worker, not per trial. The
+    first batches are sent at once, the rest as batches finish; ``dispatched`` is set as
+    the last is sent. Several calls may be under way at once: their batches queue for
+    the same workers, in the order sent."""
     chunks = batches(specs, batch_size, n_jobs)
+
+    def tasks():
+        for sent, chunk in enumerate(chunks, 1):
+            if sent == len(chunks):
+                dispatched.set()
+            yield joblib.delayed(trial_rows)(chunk)
+
     with joblib.parallel_config(backend="loky"):
-        yield from joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(
-            joblib.delayed(trial_rows)(chunk) for chunk in chunks
-        )
+        return joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(tasks())
 
 
 def run_dask(

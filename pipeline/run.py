@@ -6,7 +6,9 @@
 Each Hydra job looks up which of its trials are stored (reading the key column of its
 folders), runs only the rest on the configured executor, writes arriving results in
 batches (a segment file at least every 2 s); a folder is compacted at a job's end when
-it has gathered enough loose files, else once at the end of the sweep.
+it has gathered enough loose files, else once at the end of the sweep. On the local
+executor a job's trials are sent to the workers as soon as the job before has sent its
+last, so no worker waits while one job ends and the next starts.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -50,30 +53,27 @@ class CannotWriteError(Exception):
     """The store refuses writes and this job has trials to run (message: the one line)."""
 
 
-def run_job(cfg) -> dict:
-    """Run the missing trials of one job; returns counts {total, ran, stored, damaged}."""
+def run_job(cfg, ahead: bool = False) -> dict:
+    """Run the missing trials of one job; returns counts {total, ran, stored, damaged}.
+    ``ahead``: a job of the sweep Hydra runs (not a stage of one): its trials may have
+    been dispatched already, and the next job's are once this job's last are sent."""
     note = skip_note(cfg)
     if note is not None:
         print(note)
         return {"total": 0, "ran": 0, "stored": 0, "damaged": 0}
-    specs = trial_specs(cfg)
+    specs, scans, todo = _plan(cfg)
+    for scan in scans.values():
+        _name_once(scan)
     results_dir = Path(cfg.results_dir)
-    folders = {
-        p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
-        for p in dict.fromkeys(s.pattern for s in specs)
-    }
-    keys = [s.key for s in specs]  # each a hash: computed once
-    stored, scans = set(), {}
-    for folder in folders.values():
-        found, scans[folder] = store.stored_keys(results_dir, folder, keys)
-        stored |= found
-        _name_once(scans[folder])
-    force = cfg.force  # a config lookup costs ~50 us: once, not per trial
-    todo = [s for s, key in zip(specs, keys, strict=True) if force or key not in stored]
+    sent_ahead = _TrialsAhead.take() if ahead else None
+    if sent_ahead is not None:  # the trials the plan made ahead left to run: under way
+        todo, results, dispatched = sent_ahead
+    else:
+        if todo:
+            _check_writable(results_dir, next(iter(scans)), len(todo))
+        dispatched = threading.Event()
+        results = checked(_execute(todo, cfg.executor, dispatched))
     label = console.job_label(cfg.algo.name, cfg.M, robustness_label(specs[0].params))
-    if todo:
-        _check_writable(results_dir, next(iter(folders.values())), len(todo))
-    results = checked(_execute(todo, cfg.executor))
     if todo:
         _ComposedAhead.start_next()  # composed as the workers run this job's trials
     before, writer = Tally.stored, store.SegmentWriter(results_dir)
@@ -84,6 +84,9 @@ def run_job(cfg) -> dict:
                 Tally.stored = before + writer.stored
                 console.clear_postfix(bar)
                 bar.update(len(rows))
+                if ahead and dispatched.is_set():
+                    _TrialsAhead.start(cfg, todo)
+                    ahead = False
     finally:
         Tally.stored = before + writer.stored
     for folder, scan in scans.items():
@@ -105,6 +108,82 @@ def run_job(cfg) -> dict:
         f"{counts['stored']} already stored; results in {store.trials_root(results_dir)}"
     )
     return counts
+
+
+def _plan(cfg, running: frozenset = frozenset()) -> tuple[list, dict, list]:
+    """A job's trials: (specs, {folder: its scan}, the specs to run): those not stored
+    (all with cfg.force) and not among the keys ``running`` (another job's, under way)."""
+    specs = trial_specs(cfg)
+    results_dir = Path(cfg.results_dir)
+    folders = {
+        p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
+        for p in dict.fromkeys(s.pattern for s in specs)
+    }
+    keys = [s.key for s in specs]  # each a hash: computed once
+    stored, scans = set(), {}
+    for folder in folders.values():
+        found, scans[folder] = store.stored_keys(results_dir, folder, keys)
+        stored |= found
+    force = cfg.force  # a config lookup costs ~50 us: once, not per trial
+    todo = [
+        s
+        for s, key in zip(specs, keys, strict=True)
+        if (force or key not in stored) and key not in running
+    ]
+    return specs, scans, todo
+
+
+class _TrialsAhead:
+    """The next job's trials dispatched as this job's last ones run. A job's end
+    (its last results written, Hydra's records of it and of the next job, the next
+    job's plan) took ~0.1 s in which no worker had a trial: 1.9 s of each worker's
+    35 in the 16-job sweep. Once the last batch of a job is sent, the next job of the
+    batch (its config composed ahead by :class:`_ComposedAhead`) is planned and its
+    batches sent behind it, leaving out the trials of the job still running; the next
+    job takes them when Hydra starts it. Only for the local executor, and for a next
+    job on the same pool that is neither skipped nor a precision replication's (whose
+    stages are planned one after another); anything that stops the plan (a config that fails to
+    compose, a store refusing writes) leaves the next job to meet it itself."""
+
+    job = None  # (the job's identity, its specs to run, their results, the dispatched event)
+
+    @classmethod
+    def start(cls, cfg, running: list) -> None:
+        following = _ComposedAhead.after.get(_ComposedAhead.current)
+        composing = _ComposedAhead.ahead.get(following)
+        if cls.job is not None or composing is None or cfg.executor.name != "local":
+            return
+        try:
+            upcoming = composing.result()
+            if upcoming.replication.name == "precision" or skip_note(upcoming) is not None:
+                return
+            if upcoming.executor != cfg.executor:  # another pool: not beside this one
+                return
+            _, scans, todo = _plan(upcoming, frozenset(s.key for s in running))
+            if todo:
+                _check_writable(Path(upcoming.results_dir), next(iter(scans)), len(todo))
+        except Exception:  # noqa: BLE001 - the next job meets it again, and reports it
+            return
+        dispatched = threading.Event()
+        results = _execute(todo, upcoming.executor, dispatched)
+        cls.job = (following, todo, results, dispatched)
+
+    @classmethod
+    def take(cls) -> tuple | None:
+        """(specs to run, their results, the dispatched event) of the job Hydra runs
+        now, if they were sent ahead."""
+        if cls.job is None or cls.job[0] != _ComposedAhead.current:
+            cls.drop()
+            return None
+        (_, todo, results, dispatched), cls.job = cls.job, None
+        return todo, checked(results), dispatched
+
+    @classmethod
+    def drop(cls) -> None:
+        """Stop trials sent ahead that no job will take (an interrupted or failed sweep)."""
+        if cls.job is not None:
+            results, cls.job = cls.job[2], None
+            getattr(results, "close", lambda: None)()
 
 
 def _check_writable(results_dir: Path, folder: Path, missing: int) -> None:
@@ -142,14 +221,14 @@ def _name_once(scan: store.Scan) -> None:
     _NAMED.update(scan.damaged + scan.misplaced + scan.foreign)
 
 
-def _execute(todo, executor):
+def _execute(todo, executor, dispatched: threading.Event):
     if not todo:
         return iter(())
     if executor.name == "dask":
         return run_dask(
             todo, executor.address, executor.n_workers, executor.batch_size, executor.timeout
         )
-    return run_local(todo, executor.n_jobs, executor.batch_size)
+    return run_local(todo, executor.n_jobs, executor.batch_size, dispatched)
 
 
 def _provenance() -> dict:
@@ -211,7 +290,7 @@ def _hydra_job(cfg) -> None:
             for job in replication.second_stage(cfg):
                 run_job(job)
         else:
-            run_job(cfg)
+            run_job(cfg, ahead=True)
     except ValueError as err:
         sys.exit(f"error: {err}")
     except CannotWriteError as err:
@@ -368,10 +447,12 @@ def main() -> None:
         except ValueError as err:  # preflight's, or Hydra's own refusal of its arguments
             sys.exit(f"error: {err}")
         except Interrupted as stop:
+            _TrialsAhead.drop()
             executors.shutdown()
             print(interrupted_line(), file=sys.stderr, flush=True)
             sys.exit(stop.exit_code)
         finally:
+            _TrialsAhead.drop()
             executors.shutdown()
     if _jobs_run:
         print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)

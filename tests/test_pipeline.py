@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -211,6 +212,65 @@ def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, mon
         ["algo=proposed", "M=1"],
         ["algo=proposed", "M=2"],
     ]
+
+
+# The sweep with run_local logging when each job's trials are sent and when its last
+# result is in (its rows then all taken by the main process).
+SENT_LOG = """
+import json, runpy, sys
+from pipeline import executors
+real, events = executors.run_local, []
+def logged(specs, *args):
+    events.append(["sent", specs[0].M])
+    results = real(specs, *args)
+    def rows():
+        yield from results
+        events.append(["all in", specs[0].M])
+    return rows()
+executors.run_local = logged
+sys.argv = ["pipeline.run", *sys.argv[1:]]
+try:
+    runpy.run_module("pipeline.run", run_name="__main__")
+finally:
+    print("events", json.dumps(events))
+"""
+
+
+def test_each_jobs_trials_are_sent_before_the_job_before_ends(tmp_path):
+    """Once a job has sent its last trials, the next job's are sent behind them
+    (pipeline.run._TrialsAhead), so no worker waits while the job ends and Hydra starts
+    the next; each job still stores and counts its own trials."""
+    proc = subprocess.run(
+        [sys.executable, "-c", SENT_LOG, "-m", "algo=fat", "M=1,2,3", *SMALL]
+        + [f"results_dir={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    [events] = [line.split(" ", 1)[1] for line in proc.stdout.splitlines() if line[:7] == "events "]
+    assert json.loads(events) == [
+        ["sent", 1],
+        ["sent", 2],
+        ["all in", 1],
+        ["sent", 3],
+        ["all in", 2],
+        ["all in", 3],
+    ]
+    assert ran_counts(proc.stdout) == [6, 6, 6]
+    df = table(tmp_path)
+    assert len(df) == 18 and df["trial_key"].is_unique
+    assert df.groupby("M").size().to_dict() == {1: 6, 2: 6, 3: 6}
+
+
+def test_a_trial_two_jobs_share_runs_once_though_the_second_is_sent_ahead(tmp_path):
+    """FAT reads no alpha, so algo.alpha=0,1 names the same trials in two jobs. The
+    second is planned while the first's trials still run: it must find them under way
+    and run none of them again."""
+    proc = run_cli(tmp_path, "-m", "algo=fat", "algo.alpha=0,1", "M=1", *SMALL)
+    assert ran_counts(proc.stdout) == [6, 0]
+    assert "6 trials, 0 ran, 6 already stored" in proc.stdout.splitlines()[-1]
+    assert len(table(tmp_path)) == 6
 
 
 def test_workers_start_with_hydra_only_for_a_local_sweep_into_an_empty_store(tmp_path):
