@@ -113,9 +113,10 @@ def _gather_near8(
     """Of the candidates in slots m .. min(m + 8, stop) - 1 of the grid's lists, those with
     |p_j - p_i|^2 < reach2 appended at n to near (index) and near_x, near_y, near_d
     (offset, squared distance) in slot order; returns the new count. One 8-lane pass
-    (the same IEEE subtractions, products and sum per lane as the scalar form) and
-    LLVM's compress-stores (AVX-512's vcompress; elsewhere LLVM expands them, correct
-    but slower), instead of 8 branch-free scalar rounds of four stores each."""
+    (the same IEEE subtractions, products and sum per lane as the scalar form), then
+    with AVX-512 LLVM's compress-stores (vcompress); without it, where LLVM would
+    expand those into a branch per lane, 8 branch-free rounds that store each lane at
+    the count and add its bit to it (the same slots written last)."""
     doubles, ints = ir.VectorType(ir.DoubleType(), 8), ir.VectorType(ir.IntType(64), 8)
 
     def codegen(context, builder, signature, args):
@@ -135,7 +136,16 @@ def _gather_near8(
         left = _splat(builder, ints, builder.sub(args[4], args[3]))  # slots before stop
         in_range = builder.icmp_signed("<", ir.Constant(ints, list(range(8))), left)
         within = builder.and_(builder.fcmp_ordered("<", d2, splat(args[7])), in_range)
-        for k, vector in zip((8, 9, 10, 11), (load(2, ints), dx, dy, d2), strict=True):
+        gathered = tuple(zip((8, 9, 10, 11), (load(2, ints), dx, dy, d2), strict=True))
+        if not _has_avx512(context):
+            n = args[12]
+            for lane in (ir.IntType(32)(k) for k in range(8)):
+                for k, vector in gathered:
+                    builder.store(builder.extract_element(vector, lane), builder.gep(data(k), [n]))
+                bit = builder.zext(builder.extract_element(within, lane), ir.IntType(64))
+                n = builder.add(n, bit)
+            return n
+        for k, vector in gathered:
             kind = "i64" if k == 8 else "f64"
             signature_k = ir.FunctionType(
                 ir.VoidType(), [vector.type, vector.type.element.as_pointer(), within.type]
@@ -152,6 +162,11 @@ def _gather_near8(
 
     arguments = (list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n)
     return types.int64(*arguments), codegen
+
+
+def _has_avx512(context) -> bool:
+    """Whether numba compiles for a CPU with AVX-512F (its target machine's features)."""
+    return "+avx512f" in getattr(context.codegen(), "_tm_features", "")
 
 
 def grid_work(N):
