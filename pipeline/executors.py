@@ -132,15 +132,22 @@ def run_local(
 
 
 def run_dask(
-    specs: list[TrialSpec], address: str | None, n_workers: int, batch_size: int, timeout: float
+    specs: list[TrialSpec],
+    address: str | None,
+    n_workers: int,
+    batch_size: int,
+    timeout: float,
+    dispatched: threading.Event,
 ) -> Iterator[list[dict]]:
     """A dask.distributed cluster: the scheduler at ``address``, or a LocalCluster of
     ``n_workers`` single-threaded processes on 127.0.0.1 when no address is given.
-    Connects before returning (so an unreachable scheduler fails before any trial);
-    lost tasks are rescheduled by dask; finished batches are yielded as they arrive."""
+    Connects before returning (so an unreachable scheduler fails before any trial) and
+    sends every batch, then sets ``dispatched``; lost tasks are rescheduled by dask;
+    finished batches are yielded as they arrive."""
     client = dask_client(address, n_workers, timeout)
     workers = max(1, len(client.scheduler_info()["workers"]))
     futures = client.map(trial_rows, batches(specs, batch_size, workers), pure=False)
+    dispatched.set()
     return _as_completed(client, futures, timeout)
 
 

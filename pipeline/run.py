@@ -6,9 +6,9 @@
 Each Hydra job looks up which of its trials are stored (reading the key column of its
 folders), runs only the rest on the configured executor, writes arriving results in
 batches (a segment file at least every 2 s); a folder is compacted at a job's end when
-it has gathered enough loose files, else once at the end of the sweep. On the local
-executor a job's trials are sent to the workers as soon as the job before has sent its
-last, so no worker waits while one job ends and the next starts.
+it has gathered enough loose files, else once at the end of the sweep. A job's trials
+are sent to the workers as soon as the job before has sent its last, so no worker
+waits while one job ends and the next starts.
 """
 
 from __future__ import annotations
@@ -140,10 +140,11 @@ class _TrialsAhead:
     35 in the 16-job sweep. Once the last batch of a job is sent, the next job of the
     batch (its config composed ahead by :class:`_ComposedAhead`) is planned and its
     batches sent behind it, leaving out the trials of the job still running; the next
-    job takes them when Hydra starts it. Only for the local executor, and for a next
-    job on the same pool that is neither skipped nor a precision replication's (whose
-    stages are planned one after another); anything that stops the plan (a config that fails to
-    compose, a store refusing writes) leaves the next job to meet it itself."""
+    job takes them when Hydra starts it (a dask job sends all its batches at once, so
+    its next job's are sent as its first results arrive). Only for a next job on the
+    same executor that is neither skipped nor a precision replication's (whose stages
+    are planned one after another); anything that stops the plan (a config that fails
+    to compose, a store refusing writes) leaves the next job to meet it itself."""
 
     job = None  # (the job's identity, its specs to run, their results, the dispatched event)
 
@@ -151,7 +152,7 @@ class _TrialsAhead:
     def start(cls, cfg, running: list) -> None:
         following = _ComposedAhead.after.get(_ComposedAhead.current)
         composing = _ComposedAhead.ahead.get(following)
-        if cls.job is not None or composing is None or cfg.executor.name != "local":
+        if cls.job is not None or composing is None:
             return
         try:
             upcoming = composing.result()
@@ -226,7 +227,12 @@ def _execute(todo, executor, dispatched: threading.Event):
         return iter(())
     if executor.name == "dask":
         return run_dask(
-            todo, executor.address, executor.n_workers, executor.batch_size, executor.timeout
+            todo,
+            executor.address,
+            executor.n_workers,
+            executor.batch_size,
+            executor.timeout,
+            dispatched,
         )
     return run_local(todo, executor.n_jobs, executor.batch_size, dispatched)
 

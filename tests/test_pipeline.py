@@ -214,20 +214,22 @@ def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, mon
     ]
 
 
-# The sweep with run_local logging when each job's trials are sent and when its last
+# The sweep with its executor logging when each job's trials are sent and when its last
 # result is in (its rows then all taken by the main process).
 SENT_LOG = """
 import json, runpy, sys
 from pipeline import executors
-real, events = executors.run_local, []
-def logged(specs, *args):
-    events.append(["sent", specs[0].M])
-    results = real(specs, *args)
-    def rows():
-        yield from results
-        events.append(["all in", specs[0].M])
-    return rows()
-executors.run_local = logged
+events = []
+def logged(real):
+    def run(specs, *args):
+        events.append(["sent", specs[0].M])
+        results = real(specs, *args)
+        def rows():
+            yield from results
+            events.append(["all in", specs[0].M])
+        return rows()
+    return run
+executors.run_local, executors.run_dask = logged(executors.run_local), logged(executors.run_dask)
 sys.argv = ["pipeline.run", *sys.argv[1:]]
 try:
     runpy.run_module("pipeline.run", run_name="__main__")
@@ -236,13 +238,14 @@ finally:
 """
 
 
-def test_each_jobs_trials_are_sent_before_the_job_before_ends(tmp_path):
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_each_jobs_trials_are_sent_before_the_job_before_ends(tmp_path, executor):
     """Once a job has sent its last trials, the next job's are sent behind them
     (pipeline.run._TrialsAhead), so no worker waits while the job ends and Hydra starts
     the next; each job still stores and counts its own trials."""
     proc = subprocess.run(
         [sys.executable, "-c", SENT_LOG, "-m", "algo=fat", "M=1,2,3", *SMALL]
-        + [f"results_dir={tmp_path}"],
+        + [f"executor={executor}", f"results_dir={tmp_path}"],
         capture_output=True,
         text=True,
         timeout=300,
