@@ -113,10 +113,11 @@ def _gather_near8(
     """Of the candidates in slots m .. min(m + 8, stop) - 1 of the grid's lists, those with
     |p_j - p_i|^2 < reach2 appended at n to near (index) and near_x, near_y, near_d
     (offset, squared distance) in slot order; returns the new count. One 8-lane pass
-    (the same IEEE subtractions, products and sum per lane as the scalar form), then
-    with AVX-512 LLVM's compress-stores (vcompress); without it, where LLVM would
-    expand those into a branch per lane, 8 branch-free rounds that store each lane at
-    the count and add its bit to it (the same slots written last)."""
+    (the same IEEE subtractions, products and sum per lane as the scalar form), then the
+    same slots written by what the CPU does best: with AVX-512 LLVM's compress-stores
+    (vcompress); with AVX2 a left-pack by table (:func:`_left_packed`); else 8
+    branch-free rounds that store each lane at the count and add its bit to it (LLVM
+    would expand a compress-store into a branch per lane)."""
     doubles, ints = ir.VectorType(ir.DoubleType(), 8), ir.VectorType(ir.IntType(64), 8)
 
     def codegen(context, builder, signature, args):
@@ -137,7 +138,9 @@ def _gather_near8(
         in_range = builder.icmp_signed("<", ir.Constant(ints, list(range(8))), left)
         within = builder.and_(builder.fcmp_ordered("<", d2, splat(args[7])), in_range)
         gathered = tuple(zip((8, 9, 10, 11), (load(2, ints), dx, dy, d2), strict=True))
-        if not _has_avx512(context):
+        if not _has_feature(context, "avx512f") and _has_feature(context, "avx2"):
+            return _left_packed(builder, gathered, within, args[12], data)
+        if not _has_feature(context, "avx512f"):
             n = args[12]
             for lane in (ir.IntType(32)(k) for k in range(8)):
                 for k, vector in gathered:
@@ -164,9 +167,46 @@ def _gather_near8(
     return types.int64(*arguments), codegen
 
 
-def _has_avx512(context) -> bool:
-    """Whether numba compiles for a CPU with AVX-512F (its target machine's features)."""
-    return "+avx512f" in getattr(context.codegen(), "_tm_features", "")
+def _has_feature(context, feature: str) -> bool:
+    """Whether numba compiles for a CPU with this feature (its target machine's)."""
+    return f"+{feature}," in getattr(context.codegen(), "_tm_features", "") + ","
+
+
+def _left_packed(builder, gathered, within, n, data):
+    """AVX2's left-pack of each half of 8 lanes: the lanes within, in order, moved to
+    the front of a 4-lane vector by one vpermd (its permutation from a table of the 16
+    masks), the whole vector stored at the count, the count advanced by the half's
+    popcount. Returns the new count."""
+    module, i32x8 = builder.module, ir.VectorType(ir.IntType(32), 8)
+    table = module.globals.get("shepherding_left_pack4")
+    if table is None:
+        rows = []
+        for mask in range(16):
+            lanes = [k for k in range(4) if mask >> k & 1]
+            lanes += [0] * (4 - len(lanes))
+            rows.append(ir.Constant(i32x8, [half for k in lanes for half in (2 * k, 2 * k + 1)]))
+        table = ir.GlobalVariable(module, ir.ArrayType(i32x8, 16), "shepherding_left_pack4")
+        table.initializer, table.global_constant = ir.Constant(table.type.pointee, rows), True
+        table.linkage = "internal"
+    permute = cgutils.get_or_insert_function(
+        module, ir.FunctionType(i32x8, [i32x8, i32x8]), "llvm.x86.avx2.permd"
+    )
+    popcount = cgutils.get_or_insert_function(
+        module, ir.FunctionType(ir.IntType(8), [ir.IntType(8)]), "llvm.ctpop.i8"
+    )
+    bits, byte, lanes4 = builder.bitcast(within, ir.IntType(8)), ir.IntType(8), ir.IntType(32)
+    for half in (0, 4):
+        mask = builder.and_(builder.lshr(bits, byte(half)), byte(15))
+        row = builder.gep(table, [lanes4(0), builder.zext(mask, ir.IntType(64))])
+        order = builder.load(row)
+        for k, vector in gathered:
+            lanes = ir.Constant(ir.VectorType(lanes4, 4), list(range(half, half + 4)))
+            quarter = builder.shuffle_vector(vector, vector, lanes)
+            packed = builder.call(permute, [builder.bitcast(quarter, i32x8), order])
+            at = builder.bitcast(builder.gep(data(k), [n]), quarter.type.as_pointer())
+            builder.store(builder.bitcast(packed, quarter.type), at, align=8)
+        n = builder.add(n, builder.zext(builder.call(popcount, [mask]), ir.IntType(64)))
+    return n
 
 
 def grid_work(N):
@@ -174,7 +214,7 @@ def grid_work(N):
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists [9 N + 8], sheep per cell [cells],
     each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]), one
-    sheep's near partners (index [N]; offset x, y, then phi(offset) x, y; squared
+    sheep's near partners (index [N + 8]; offset x, y, then phi(offset) x, y; squared
     distance, then distance; psi(offset) x, y [5, N + 8]) and the sums in cell order (a
     row of 8 a sheep, then the headings: [10 N]). As few arrays as that: the tuple
     travels with every step, and each array in it costs reference counting even below
@@ -189,7 +229,7 @@ def grid_work(N):
         np.empty(N, np.int64),
         np.zeros((2, 9 * N + 8)),
     )
-    return grid, (np.empty(N, np.int64), np.zeros((5, N + 8))), np.empty(10 * N)
+    return grid, (np.empty(N + 8, np.int64), np.zeros((5, N + 8))), np.empty(10 * N)
 
 
 @njit(cache=True, error_model="numpy")
