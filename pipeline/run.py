@@ -143,8 +143,9 @@ class _TrialsAhead:
     job takes them when Hydra starts it (a dask job sends all its batches at once, so
     its next job's are sent as its first results arrive). Only for a next job on the
     same executor that is neither skipped nor a precision replication's (whose stages
-    are planned one after another); anything that stops the plan (a config that fails
-    to compose, a store refusing writes) leaves the next job to meet it itself."""
+    are planned one after another); anything that stops the plan or the sending (a
+    config that fails to compose, a store refusing writes, a scheduler gone) leaves the
+    next job to meet it itself."""
 
     job = None  # (the job's identity, its specs to run, their results, the dispatched event)
 
@@ -163,10 +164,10 @@ class _TrialsAhead:
             _, scans, todo = _plan(upcoming, frozenset(s.key for s in running))
             if todo:
                 _check_writable(Path(upcoming.results_dir), next(iter(scans)), len(todo))
+            dispatched = threading.Event()
+            results = _execute(todo, upcoming.executor, dispatched)
         except Exception:  # noqa: BLE001 - the next job meets it again, and reports it
             return
-        dispatched = threading.Event()
-        results = _execute(todo, upcoming.executor, dispatched)
         cls.job = (following, todo, results, dispatched)
 
     @classmethod
