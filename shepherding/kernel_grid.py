@@ -138,30 +138,11 @@ def _gather_near8(
         in_range = builder.icmp_signed("<", ir.Constant(ints, list(range(8))), left)
         within = builder.and_(builder.fcmp_ordered("<", d2, splat(args[7])), in_range)
         gathered = tuple(zip((8, 9, 10, 11), (load(2, ints), dx, dy, d2), strict=True))
-        if not _has_feature(context, "avx512f") and _has_feature(context, "avx2"):
+        if _has_feature(context, "avx512f"):
+            return _compress_stored(builder, gathered, within, args[12], data)
+        if _has_feature(context, "avx2"):
             return _left_packed(builder, gathered, within, args[12], data)
-        if not _has_feature(context, "avx512f"):
-            n = args[12]
-            for lane in (ir.IntType(32)(k) for k in range(8)):
-                for k, vector in gathered:
-                    builder.store(builder.extract_element(vector, lane), builder.gep(data(k), [n]))
-                bit = builder.zext(builder.extract_element(within, lane), ir.IntType(64))
-                n = builder.add(n, bit)
-            return n
-        for k, vector in gathered:
-            kind = "i64" if k == 8 else "f64"
-            signature_k = ir.FunctionType(
-                ir.VoidType(), [vector.type, vector.type.element.as_pointer(), within.type]
-            )
-            store = cgutils.get_or_insert_function(
-                builder.module, signature_k, "llvm.masked.compressstore.v8" + kind
-            )
-            builder.call(store, [vector, builder.gep(data(k), [args[12]]), within])
-        popcount = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(ir.IntType(8), [ir.IntType(8)]), "llvm.ctpop.i8"
-        )
-        found = builder.call(popcount, [builder.bitcast(within, ir.IntType(8))])
-        return builder.add(args[12], builder.zext(found, ir.IntType(64)))
+        return _stored_by_rounds(builder, gathered, within, args[12], data)
 
     arguments = (list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n)
     return types.int64(*arguments), codegen
@@ -170,6 +151,39 @@ def _gather_near8(
 def _has_feature(context, feature: str) -> bool:
     """Whether numba compiles for a CPU with this feature (its target machine's)."""
     return f"+{feature}," in getattr(context.codegen(), "_tm_features", "") + ","
+
+
+def _popcount8(builder, bits):
+    """The number of set bits of an i8, as an i64."""
+    popcount = cgutils.get_or_insert_function(
+        builder.module, ir.FunctionType(ir.IntType(8), [ir.IntType(8)]), "llvm.ctpop.i8"
+    )
+    return builder.zext(builder.call(popcount, [bits]), ir.IntType(64))
+
+
+def _compress_stored(builder, gathered, within, n, data):
+    """AVX-512's compress-store of each vector's lanes within at the count (vcompress).
+    Returns the new count."""
+    for k, vector in gathered:
+        kind = "i64" if k == 8 else "f64"
+        signature = ir.FunctionType(
+            ir.VoidType(), [vector.type, vector.type.element.as_pointer(), within.type]
+        )
+        store = cgutils.get_or_insert_function(
+            builder.module, signature, "llvm.masked.compressstore.v8" + kind
+        )
+        builder.call(store, [vector, builder.gep(data(k), [n]), within])
+    return builder.add(n, _popcount8(builder, builder.bitcast(within, ir.IntType(8))))
+
+
+def _stored_by_rounds(builder, gathered, within, n, data):
+    """8 branch-free rounds: each lane stored at the count, the count advanced by the
+    lane's bit (a later lane overwrites a lane not within). Returns the new count."""
+    for lane in (ir.IntType(32)(k) for k in range(8)):
+        for k, vector in gathered:
+            builder.store(builder.extract_element(vector, lane), builder.gep(data(k), [n]))
+        n = builder.add(n, builder.zext(builder.extract_element(within, lane), ir.IntType(64)))
+    return n
 
 
 def _left_packed(builder, gathered, within, n, data):
@@ -191,9 +205,6 @@ def _left_packed(builder, gathered, within, n, data):
     permute = cgutils.get_or_insert_function(
         module, ir.FunctionType(i32x8, [i32x8, i32x8]), "llvm.x86.avx2.permd"
     )
-    popcount = cgutils.get_or_insert_function(
-        module, ir.FunctionType(ir.IntType(8), [ir.IntType(8)]), "llvm.ctpop.i8"
-    )
     bits, byte, lanes4 = builder.bitcast(within, ir.IntType(8)), ir.IntType(8), ir.IntType(32)
     for half in (0, 4):
         mask = builder.and_(builder.lshr(bits, byte(half)), byte(15))
@@ -205,7 +216,7 @@ def _left_packed(builder, gathered, within, n, data):
             packed = builder.call(permute, [builder.bitcast(quarter, i32x8), order])
             at = builder.bitcast(builder.gep(data(k), [n]), quarter.type.as_pointer())
             builder.store(builder.bitcast(packed, quarter.type), at, align=8)
-        n = builder.add(n, builder.zext(builder.call(popcount, [mask]), ir.IntType(64)))
+        n = builder.add(n, _popcount8(builder, mask))
     return n
 
 
