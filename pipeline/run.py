@@ -61,13 +61,14 @@ def run_job(cfg, ahead: bool = False) -> dict:
     if note is not None:
         print(note)
         return {"total": 0, "ran": 0, "stored": 0, "damaged": 0}
-    specs, scans, todo = _plan(cfg)
+    sent_ahead = _TrialsAhead.take() if ahead else None
+    made = None if sent_ahead is None else sent_ahead[0]
+    specs, scans, todo = _plan(cfg, specs=made)  # the store as it is now
     for scan in scans.values():
         _name_once(scan)
     results_dir = Path(cfg.results_dir)
-    sent_ahead = _TrialsAhead.take() if ahead else None
     if sent_ahead is not None:  # the trials the plan made ahead left to run: under way
-        todo, results, dispatched = sent_ahead
+        _, todo, results, dispatched = sent_ahead
     else:
         if todo:
             _check_writable(results_dir, next(iter(scans)), len(todo))
@@ -110,10 +111,11 @@ def run_job(cfg, ahead: bool = False) -> dict:
     return counts
 
 
-def _plan(cfg, running: frozenset = frozenset()) -> tuple[list, dict, list]:
+def _plan(cfg, running: frozenset = frozenset(), specs=None) -> tuple[list, dict, list]:
     """A job's trials: (specs, {folder: its scan}, the specs to run): those not stored
-    (all with cfg.force) and not among the keys ``running`` (another job's, under way)."""
-    specs = trial_specs(cfg)
+    (all with cfg.force) and not among the keys ``running`` (another job's, under way).
+    ``specs``: the job's, if made already (their keys hashed with them)."""
+    specs = trial_specs(cfg) if specs is None else specs
     results_dir = Path(cfg.results_dir)
     folders = {
         p: store.partition_dir(results_dir, cfg.algo.name, p, cfg.M)
@@ -147,7 +149,7 @@ class _TrialsAhead:
     config that fails to compose, a store refusing writes, a scheduler gone) leaves the
     next job to meet it itself."""
 
-    job = None  # (the job's identity, its specs to run, their results, the dispatched event)
+    job = None  # (the job's identity, its specs, those to run, their results, dispatched)
 
     @classmethod
     def start(cls, cfg, running: list) -> None:
@@ -161,30 +163,30 @@ class _TrialsAhead:
                 return
             if upcoming.executor != cfg.executor:  # another pool: not beside this one
                 return
-            _, scans, todo = _plan(upcoming, frozenset(s.key for s in running))
+            specs, scans, todo = _plan(upcoming, frozenset(s.key for s in running))
             if todo:
                 _check_writable(Path(upcoming.results_dir), next(iter(scans)), len(todo))
             dispatched = threading.Event()
             results = _execute(todo, upcoming.executor, dispatched)
         except Exception:  # noqa: BLE001 - the next job meets it again, and reports it
             return
-        cls.job = (following, todo, results, dispatched)
+        cls.job = (following, specs, todo, results, dispatched)
 
     @classmethod
     def take(cls) -> tuple | None:
-        """(specs to run, their results, the dispatched event) of the job Hydra runs
-        now, if they were sent ahead."""
+        """(its specs, those to run, their results, the dispatched event) of the job
+        Hydra runs now, if they were sent ahead."""
         if cls.job is None or cls.job[0] != _ComposedAhead.current:
             cls.drop()
             return None
-        (_, todo, results, dispatched), cls.job = cls.job, None
-        return todo, checked(results), dispatched
+        (_, specs, todo, results, dispatched), cls.job = cls.job, None
+        return specs, todo, checked(results), dispatched
 
     @classmethod
     def drop(cls) -> None:
         """Stop trials sent ahead that no job will take (an interrupted or failed sweep)."""
         if cls.job is not None:
-            results, cls.job = cls.job[2], None
+            results, cls.job = cls.job[3], None
             getattr(results, "close", lambda: None)()
 
 
