@@ -4,7 +4,8 @@ Every term uses the reference's formula and is summed in the reference's order (
 neighbours in increasing index), and with the same operations (``|x|^3`` as ``|x| |x| |x|``,
 as in the reference), so one step equals :func:`shepherding.step` bit for bit, FAT-OCC's
 bearing test aside (see :func:`occlusion_visible`). Compiled with ``cache=True``,
-without fastmath or threads, so a trial is bit-for-bit repeatable.
+without fastmath or threads, so a trial is bit-for-bit repeatable, and without numba's
+reference counting (:func:`shepherding.kernel_cache.kernel_jit`).
 
 Layout: :func:`sheep_moves`, :func:`shepherd_moves` (per shepherd: :func:`observe` its
 noisy view, :func:`_prepare` and :func:`_target`, FAT-OCC's :func:`occlusion_visible`,
@@ -17,9 +18,10 @@ ones are untouched) and :func:`run_steps` (the loop over a range of steps;
 masks (present [M]: in the world; moving [M]: not failed) and as blocks of observation
 noise drawn in NumPy (:mod:`shepherding.sensing`), so both back ends add the very same
 numbers; without noise the kernel is handed no block at all.
-The per-shepherd helpers are inlined (``inline="always"``): at M = 10 the calls and
-their reference counting cost more than the work; so are :func:`shepherd_moves` and
-:func:`count_in_goal` into the step (2-4 % of a step at N = 50, M = 1). Parameters
+The per-shepherd helpers are inlined (``inline="always"``), and so are
+:func:`shepherd_moves` and :func:`count_in_goal` into the step: with numba's reference
+counting, at M = 10 the calls cost more than the work, and the two took 2-4 % of a
+step at N = 50, M = 1. Parameters
 travel as one float64 array with a slot per name in MODEL_FIELDS; the algorithm as a
 small tuple of ints from its row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`),
 never as a name. Equation numbers are the paper's as typeset: (1) the sheep forces,
@@ -32,9 +34,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from shepherding import kernel_cache
 from shepherding.algorithms import TARGET_RULES, lookup
 from shepherding.choices import check_trial
 from shepherding.kernel_bearing import (
@@ -44,11 +44,10 @@ from shepherding.kernel_bearing import (
     reference_gap,
     visible_by_bins,
 )
+from shepherding.kernel_cache import kernel_jit
 from shepherding.kernel_grid import GRID_MIN_N, grid_pair_sums, grid_work, subtract4
 from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
-
-kernel_cache.install()  # before the decorators below
 
 # The model array pack_model makes: one slot per name, a Params field each (the goal
 # takes two). Every other Params field is read on the Python side only (PYTHON_ONLY).
@@ -142,7 +141,7 @@ def rule_codes(algorithm) -> tuple[int, ...]:
 # --------------------------------------------------------------------------- operators
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _phi(x, y):
     """phi(x) = x / |x|, phi(0) = 0 (Section 2)."""
     norm = math.sqrt(x * x + y * y)
@@ -150,7 +149,7 @@ def _phi(x, y):
     return (x / norm if inside else 0.0), (y / norm if inside else 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _psi_scale(norm, r_floor):
     """Denominator of the modified psi (Section 4.1): |x|^3 if |x| >= r_floor, else
     |x| r_floor^2; the caller skips |x| = 0, where psi is 0."""
@@ -159,14 +158,14 @@ def _psi_scale(norm, r_floor):
     return norm * (r_floor * r_floor)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _mean(total, count):
     """total / count, or 0 for an empty set (the paper's rule after Eq. 1). One
     expression, which LLVM makes a select: loops of means vectorise."""
     return total / count if count > 0 else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _numpy_sum(values, n):
     """sum(values[:n]) in NumPy's pairwise order, so path lengths match the reference."""
     if n < 8:
@@ -219,7 +218,7 @@ def sheep_work(N, M):
     )
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _flat(points):
     """points [n, 2] (C order) as one array [2 n]: x0, y0, x1, y1, ... A loop reading
     flat[2 j] and flat[2 j + 1] vectorises with plain loads; read as points[j, 0], whose
@@ -227,7 +226,7 @@ def _flat(points):
     return points.reshape(2 * points.shape[0])
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def sheep_shepherd_distances(sheep, shepherds, table):
     """table[k, j] = |p_j - q_k| [M, N]: the pairs behind both M_i (within r) and
     N'_k (within r'), computed once a step for both (|q - p| and |p - q| are the same
@@ -241,7 +240,7 @@ def sheep_shepherd_distances(sheep, shepherds, table):
             row[j] = math.sqrt(dx * dx + dy * dy)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     """u_i(t) = c1 u_i1 + c2 u_i2 + c3 u_i3 + c4 u_i4 (Section 2, Eq. 1) into move [N, 2].
 
@@ -349,7 +348,7 @@ def shepherd_work(N, M=1):
     )
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _distances_from(sheep, qx, qy, distance):
     """distance[j] = |p_j - q| for every sheep of a view (a loop that vectorises)."""
     flat = _flat(sheep)
@@ -363,7 +362,7 @@ def view_work(N, M):
     return np.empty((N, 2)), np.empty((M, 2))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _ots_point(sheep, model, behind_farthest):
     """OTS's xi^ots (Section 4.2.4): pbar + d phi(pbar - x_g) when gathered
     (|p# - pbar| <= R^ots), else pbar + d phi(p# - pbar), or from p# with
@@ -391,7 +390,7 @@ def _ots_point(sheep, model, behind_farthest):
     return cx + offset * ux, cy + offset * uy
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _prepare(rule, sheep, model, to_goal):
     """What every shepherd sharing one view of the sheep needs for its target: OTS's
     point (returned), else |p_j - x_g| into to_goal [N] (and (0, 0) returned)."""
@@ -401,7 +400,7 @@ def _prepare(rule, sheep, model, to_goal):
     return 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _target(rule, sheep, qx, qy, point, model, to_goal, distance):
     """xi_k of the shepherd at (qx, qy): (x, y, has_target), given :func:`_prepare`'s
     point and to_goal for this view of the sheep, and distance[j] = |p_j - q_k|.
@@ -434,13 +433,13 @@ def _target(rule, sheep, qx, qy, point, model, to_goal, distance):
     return tx, ty, best >= 0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _sort_key(distance, j):
     d = distance[j]
     return d if d <= math.inf else math.inf  # NaN counts as +inf
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _sort_by_distance(order, distance, keys, buckets, spare):
     """Sort the permutation order [N] by (distance[j], j), a NaN counting as +inf: the
     unique order NumPy's stable argsort gives, whatever order it starts in. An
@@ -459,7 +458,7 @@ def _sort_by_distance(order, distance, keys, buckets, spare):
         _heap_sort(keys[:N], order)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _insertion_sort(order, distance, keys, limit):
     """Insertion-sort order [N] by (distance[j], j) on the keys gathered in its order
     into keys [N] (so the inner loop reads them in a row): True when sorted, False
@@ -489,7 +488,7 @@ def _insertion_sort(order, distance, keys, limit):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _bucket_by_distance(order, distance, keys, buckets, spare):
     """order [N] = the sheep by bucket of distance, N equal buckets from 0 to the
     largest finite key (the infinite in the last), lowest index first in a bucket:
@@ -519,7 +518,7 @@ def _bucket_by_distance(order, distance, keys, buckets, spare):
         buckets[b] += 1
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _heap_sort(keys, order):
     """Sort keys [n] and order [n] together by (key, order) in place. The pairs are all
     distinct, so the result is the one sorted order, as a stable sort from the identity
@@ -534,7 +533,7 @@ def _heap_sort(keys, order):
         _sift_down(keys, order, 0, end)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _sift_down(keys, order, root, n):
     """Move keys[root] (with order[root]) down the max-heap keys[:n] to its place."""
     while True:
@@ -550,13 +549,13 @@ def _sift_down(keys, order, root, n):
         root = child
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _before(d, j, e, ell):
     """(d, j) < (e, ell)."""
     return d < e or (d == e and j < ell)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def occlusion_visible(sheep, qx, qy, distance, n_seen, theta, work, k):
     """N'_k,occ of FAT-OCC (Section 4.2.3) for shepherd k at (qx, qy): sets work's kept[j].
 
@@ -651,7 +650,7 @@ def occlusion_visible(sheep, qx, qy, distance, n_seen, theta, work, k):
         n_kept += visible
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
     """v_k2 = -mean over N'_k (FAT-OCC: over N'_k,occ) of psi(p_j - q_k), Eq. (4), of
     shepherd k at (qx, qy), given distance[j] = |p_j - q_k| for every j.
@@ -686,7 +685,7 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
     return -_mean(sx, n), -_mean(sy, n)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _spread_out(shepherds, k, present, model):
     """v_k4 = -|x_g - q_k| mean over M'_k of psi(q_l - q_k) (Section 3); shepherd k is
     at shepherds[k], and only the ``present`` ones can be in M'_k."""
@@ -708,7 +707,7 @@ def _spread_out(shepherds, k, present, model):
     return -weight * _mean(sx, n), -weight * _mean(sy, n)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
     """Shepherd k's view (see :mod:`shepherding.sensing`): p_j + noise[k, j] into
     seen_sheep [N, 2] and q_l + noise[k, N + l] into seen_shepherds [M, 2]."""
@@ -721,13 +720,11 @@ def observe(sheep, shepherds, noise, k, seen_sheep, seen_shepherds):
         seen_shepherds[ell, 1] = shepherds[ell, 1] + noise[k, N + ell, 1]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, distance):
     """v_k = d1 v_k1 + d2 v_k2 + d3 v_k3 + d4 v_k4 of shepherd k from a view (sheep,
     shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point and
-    distance[j] = |p_j - q_k| [N] of this view. (Each call site hands it one array,
-    never a variable that may hold either of two: numba's reference counting of those
-    cost about 0.15 us a step at M = 10.)"""
+    distance[j] = |p_j - q_k| [N] of this view."""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
     tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0], distance)
     v1x, v1y = 0.0, 0.0
@@ -741,7 +738,7 @@ def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, dista
     return d1 * v1x + d2 * v2x + d3 * v3x + d4 * v4x, d1 * v1y + d2 * v2y + d3 * v3y + d4 * v4y
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def shepherd_moves(
     rule, sheep, shepherds, present, moving, noise, model, move, work, views, distances
 ):
@@ -806,7 +803,7 @@ def scratch(N, M):
     return Scratch(np.empty((M, 2)), sheep_work(N, M), shepherd_work(N, M), view_work(N, M))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def advance(rule, model, world, prev_sheep_move, sheep_move, noise, work):
     """One step in place (Sections 2-3): u(t) into sheep_move and v(t) into
     work.shepherd_move, both from the world at t (u(t-1) = prev_sheep_move), then
@@ -821,7 +818,7 @@ def advance(rule, model, world, prev_sheep_move, sheep_move, noise, work):
         _advance(*parts, *buffers)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _advance(
     rule,
     model,
@@ -837,10 +834,8 @@ def _advance(
     shepherd_scratch,
     views,
 ):
-    """:func:`advance`'s synchronous step on the structures' parts. run_steps unpacks
-    World and Scratch once per call and calls this: taking their arrays out every step
-    (even inlined) costs about 0.2 us of reference counting, 5 % of a step at N = 50,
-    M = 1."""
+    """:func:`advance`'s synchronous step on the structures' parts (run_steps unpacks
+    World and Scratch once per call and calls this)."""
     sheep_moves(sheep, shepherds, present, prev_sheep_move, model, sheep_move, sheep_scratch)
     shepherd_moves(
         rule,
@@ -863,7 +858,7 @@ def _advance(
         shepherds[k, 1] += shepherd_move[k, 1]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def sheep_moves_in_turn(sheep, shepherds, present, move, model, heading):
     """Sequential updates (the first author's harness): sheep i = 0, 1, ..., N-1 in turn
     moves by u_i(t) (Eq. 1) from the flock as it stands, sheep j < i already at p_j(t+1)
@@ -927,7 +922,7 @@ def sheep_moves_in_turn(sheep, shepherds, present, move, model, heading):
         heading[i, 0], heading[i, 1] = _phi(move[i, 0], move[i, 1])
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def shepherd_moves_in_turn(
     rule, sheep, shepherds, present, moving, noise, model, move, work, views
 ):
@@ -957,7 +952,7 @@ def shepherd_moves_in_turn(
         shepherds[k, 1] += move[k, 1]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def _advance_in_turn(
     rule,
     model,
@@ -976,7 +971,8 @@ def _advance_in_turn(
     """:func:`_advance` with sequential updates (params.update "sequential"): the sheep in
     turn, then the shepherds in turn, each moved in place as soon as its move is known;
     u(t) into sheep_move (from u(t-1) = prev_sheep_move), v(t) into shepherd_move."""
-    sheep_move[:] = prev_sheep_move
+    for i in range(sheep_move.shape[0]):  # a slice copy would allocate (overlap check)
+        sheep_move[i, 0], sheep_move[i, 1] = prev_sheep_move[i, 0], prev_sheep_move[i, 1]
     sheep_moves_in_turn(sheep, shepherds, present, sheep_move, model, sheep_scratch[0])
     shepherd_moves_in_turn(
         rule,
@@ -1002,7 +998,7 @@ def step_fast(rule, model, world, prev_sheep_move, noise):
     return copy.sheep, copy.shepherds, sheep_move, work.shepherd_move
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def count_in_goal(sheep, model):
     """How many sheep lie in the closed goal disc |p_i - x_g| <= R^g."""
     gx, gy, radius = model[GOAL_X], model[GOAL_Y], model[GOAL_RADIUS]
@@ -1013,7 +1009,7 @@ def count_in_goal(sheep, model):
     return inside
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travelled, paths, work):
     """:func:`_run_loop` with synchronous updates (the paper's)."""
     return _run_loop(
@@ -1021,7 +1017,7 @@ def run_steps(rule, model, world, prev_move, faults, noise, first, stop, travell
     )
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def run_steps_in_turn(
     rule, model, world, prev_move, faults, noise, first, stop, travelled, paths, work
 ):
@@ -1050,7 +1046,7 @@ def trial_work(N, M):
     return scratch(N, M), np.zeros((N, 2)), np.empty(M), np.empty((0, 0, 2))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _run_loop(
     step, rule, model, world, prev_move, faults, noise, first, stop, travelled, paths, work
 ):

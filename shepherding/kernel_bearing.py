@@ -7,7 +7,7 @@ kept are more than theta apart, so only the few kept at nearby bearings can matt
 as the widest gap the kernel's cosine test can find near (:func:`bin_count`), and tests
 a sheep against the kept in its bin and its neighbours only: the same tests that decide
 (every other kept sheep is certainly clear), so the same sets as the kernel's test
-against every kept sheep. Compiled with ``cache=True``, no fastmath, no threads; one
+against every kept sheep. Compiled by ``kernel_jit`` (cached, no fastmath, no threads); one
 small LLVM intrinsic counts 16 slots' tests at once (numba leaves so short a loop scalar).
 """
 
@@ -17,14 +17,11 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from shepherding import kernel_cache
+from shepherding.kernel_cache import kernel_jit
 from shepherding.kernel_grid import _splat
-
-kernel_cache.install()  # before the decorators below
 
 # At most this many bins, each with room for BIN_SLOTS kept sheep; a theta that needs
 # more (or whose bins could hold more) falls back to testing every kept sheep.
@@ -38,26 +35,25 @@ TESTED_SLOTS = 4 * BIN_SLOTS
 
 
 def bearing_bins():
-    """Empty bins for :func:`visible_by_bins`, one array [4, S] (one array, not four: each
-    array the kernel's scratch holds costs reference counting in every call that
-    unpacks it), S = BIN_SLOTS (MAX_BEARING_BINS + 3): per slot the unit offset x, y
-    (NaN when free) and the sheep in it (a float, exact), and the sheep filed in each bin
-    (row 3, [MAX_BEARING_BINS]). Bin b's slots start at BIN_SLOTS (b + 1), with a copy of
-    the last bin before the first and of the first after the last, so a bin's neighbours
-    lie in a row beside it, and a free bin after them for the fourth bin tested."""
+    """Empty bins for :func:`visible_by_bins`, one array [4, S], S = BIN_SLOTS
+    (MAX_BEARING_BINS + 3): per slot the unit offset x, y (NaN when free) and the sheep
+    in it (a float, exact), and the sheep filed in each bin (row 3, [MAX_BEARING_BINS]).
+    Bin b's slots start at BIN_SLOTS (b + 1), with a copy of the last bin before the
+    first and of the first after the last, so a bin's neighbours lie in a row beside it,
+    and a free bin after them for the fourth bin tested."""
     bins = np.full((4, BIN_SLOTS * (MAX_BEARING_BINS + 3)), np.nan)
     bins[2:] = 0.0
     return bins
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def reference_gap(ax, ay, bx, by):
     """|angle(exp(i (atan2(a) - atan2(b))))|, the reference's wrapped bearing gap."""
     gap = math.atan2(ay, ax) - math.atan2(by, bx)
     return abs(math.atan2(math.sin(gap), math.cos(gap)))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def bin_count(theta, low):
     """How many bearing bins the kept sheep go into for this theta (< pi: the kernel's
     cosine test), or 0 to test every pair.
@@ -77,7 +73,7 @@ def bin_count(theta, low):
     return n_bins
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _bearing_bin(ux, uy, n_bins):
     """The bin of the unit offset (ux, uy): its pseudo-angle q = 1 + uy / (|ux| + |uy|)
     for ux >= 0, else 3 - uy / (|ux| + |uy|), in [0, 4] and increasing with the bearing
@@ -87,7 +83,7 @@ def _bearing_bin(ux, uy, n_bins):
     return min(int(q * (n_bins * 0.25)), n_bins - 1)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _bin_copy(b, n_bins):
     """Where bin b's copy lies (see bearing_bins): after the last bin for the first,
     before the first for the last, else bin b itself."""
@@ -96,7 +92,7 @@ def _bin_copy(b, n_bins):
     return 0 if b == n_bins - 1 else b + 1
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _file(bins, b, n_bins, ux, uy, j):
     """File kept sheep j, unit offset (ux, uy), in the next free slot of bin b and its copy."""
     filled = int(bins[3, b])
@@ -142,7 +138,7 @@ def _count_tests16(typingctx, slots, first, jx, jy, low, high):
     return types.int64(slots, first, jx, jy, low, high), codegen
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def visible_by_bins(
     sheep,
     qx,

@@ -71,9 +71,27 @@ def _stamped(locator: type) -> type:
     return Stamped
 
 
+def kernel_jit(function=None, /, **options):
+    """numba's njit as every kernel function is compiled (``@kernel_jit`` or
+    ``@kernel_jit(inline="always")``): cached and stamped (:func:`install`), with NumPy's
+    error model (no zero check before a quotient, so loops of quotients vectorise) and
+    without numba's reference counting (``_nrt=False``). The kernel allocates nothing
+    (NumPy allocates its scratch) and returns no array, so its callers hold every array
+    it touches while it runs, and the counting only cost time: an atomic increment and
+    decrement of each array a function is passed, takes from a tuple or views, 18-23 % of
+    a step at N = 50, M = 10 (issue 16, session 11). numba refuses to compile, without
+    it, a function that allocates an array or returns one it was not passed."""
+    from numba import njit
+
+    install()
+    jit = njit(cache=True, error_model="numpy", _nrt=False, **options)
+    return jit if function is None else jit(function)
+
+
 def install(*also: str) -> None:
     """Stamp the kernel's functions (and those of the files ``also``) with KERNEL_SOURCES.
-    Call it before the ``@njit(cache=True)`` decorators of those files run. (numba is
+    Call it before the ``@njit(cache=True)`` decorators of those files run (:func:`kernel_jit`
+    calls it). (numba is
     imported here, not with the module: a sweep's main process reads KERNEL_SOURCES
     without loading numba, a quarter of a second of its start.)"""
     from numba.core import caching

@@ -9,7 +9,7 @@ sits in its own cell's list. The candidates j > i for sheep i are then the rest 
 list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
 adds every neighbour term in the reference's order, increasing partner index, and
 stays bit-equal to it. Below GRID_MIN_N sheep the kernel keeps its all-pairs loop.
-Compiled with ``cache=True``, no fastmath, no threads. Three small LLVM intrinsics do
+Compiled by ``kernel_jit`` (cached, no fastmath, no threads). Three small LLVM intrinsics do
 vector work numba does not emit by itself (8 candidates tested at once, 8 near pairs'
 sqrt and quotients at once, a row of sums updated at once); each lane is the scalar
 code's own IEEE operation. Their arrays have 8 slots to spare, so a last, partial pass
@@ -22,13 +22,10 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from shepherding import kernel_cache
-
-kernel_cache.install()  # before the decorators below
+from shepherding.kernel_cache import kernel_jit
 
 # From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10,
 # bottom_left seed 0, us a step, all pairs / grid; issue 16, session 5): N = 50 10.0 /
@@ -227,9 +224,7 @@ def grid_work(N):
     each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]), one
     sheep's near partners (index [N + 8]; offset x, y, then phi(offset) x, y; squared
     distance, then distance; psi(offset) x, y [5, N + 8]) and the sums in cell order (a
-    row of 8 a sheep, then the headings: [10 N]). As few arrays as that: the tuple
-    travels with every step, and each array in it costs reference counting even below
-    GRID_MIN_N (5 more took 0.15-0.2 us a step, 4 %, at N = 50, M = 1)."""
+    row of 8 a sheep, then the headings: [10 N])."""
     cells = CELLS_PER_SHEEP * N + 16
     grid = (
         np.empty(N, np.int64),
@@ -243,7 +238,7 @@ def grid_work(N):
     return grid, (np.empty(N + 8, np.int64), np.zeros((5, N + 8))), np.empty(10 * N)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def build_grid(sheep, r, grid):
     """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if a position
     is not finite or r <= 0: then every sheep is every sheep's candidate), number the
@@ -304,14 +299,14 @@ def build_grid(sheep, r, grid):
                 count[c] = slot + 1
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _cells_across(extent, per_side):
     """How many cells (a float) span an extent: floor(extent per_side) + 1, the same
     product as a cell's index (:func:`_column_row`), so the farthest sheep's is the last."""
     return np.floor(extent * per_side) + 1.0  # a float: math.floor would be an int64
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def _column_row(x, y, x0, y0, per_side, cells):
     """The column and row of the cell holding (x, y), the grid's corner at (x0, y0)
     (both 0 with a single cell, where x and y may not be finite). No divmod of a cell
@@ -321,7 +316,7 @@ def _column_row(x, y, x0, y0, per_side, cells):
     return int((x - x0) * per_side), int((y - y0) * per_side)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel_jit(inline="always")
 def later_partners(i, grid):
     """(first, stop): the slots of the grid's lists holding the candidates j > i for
     sheep i's neighbours, in increasing j (every sheep within r of i is among them)."""
@@ -329,7 +324,7 @@ def later_partners(i, grid):
     return own_slot[i] + 1, start[cell_of[i] + 1]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_jit
 def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid):
     """Write, for every sheep i, the sums over j in N_i(t) (0 < |p_j - p_i| < r) of
     psi(p_j - p_i) into sep[i], of phi(p_j - p_i) into coh[i], of heading[j] =

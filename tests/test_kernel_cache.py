@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numba
 
-from shepherding import kernel, kernel_cache, kernel_grid
+from shepherding import kernel, kernel_bearing, kernel_cache, kernel_grid
 
 PACKAGE = Path(kernel_cache.__file__).parent
 
@@ -70,6 +70,20 @@ def test_every_cached_kernel_function_is_stamped_with_all_the_kernels_sources():
         assert getattr(locator, "stamps_kernel", False), dispatcher.__name__
         stamp = kernel_cache.source_stamp(Path(dispatcher.py_func.__code__.co_filename))
         assert locator.get_source_stamp() == stamp
+
+
+def test_every_kernel_function_is_compiled_by_kernel_jit_without_reference_counting():
+    options = [
+        (value.__name__, value.targetoptions)
+        for module in (kernel, kernel_grid, kernel_bearing)
+        for value in vars(module).values()
+        if isinstance(value, numba.core.registry.CPUDispatcher)
+        and value.py_func.__module__ == module.__name__
+    ]
+    assert len(options) > 40
+    for name, targetoptions in options:
+        assert targetoptions.get("_nrt") is False, name
+        assert targetoptions.get("error_model") == "numpy", name
 
 
 def test_a_change_to_any_kernel_source_changes_the_stamp(tmp_path, monkeypatch):
