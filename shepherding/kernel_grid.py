@@ -67,40 +67,108 @@ def subtract4(typingctx, row, at, a0, a1, a2, a3):
 
 
 @intrinsic
-def _near_terms8(typingctx, near_x, near_y, near_d, psi_x, psi_y, m, r_floor):
-    """For the 8 near candidates in slots m .. m + 7: d = sqrt(d^2) into near_d, psi's
-    quotients (offset / (d d d), or / (d r_floor^2) below r_floor: _psi_scale) into psi_x,
-    psi_y and phi's (offset / d) into near_x, near_y. Each lane the scalar loop's own
-    IEEE operations, in the same order; one 8-lane pass even for a sheep with few near
-    partners, where the vectorised loop would run its scalar remainder. No bounds check
-    (the rows have 8 slots to spare)."""
+def _near_terms8(typingctx, near_x, near_y, near_d, records, m, r_floor):
+    """For the 8 near candidates in slots m .. m + 7: d = sqrt(d^2) into near_d, and
+    into records, 4 slots a candidate from 4 m on, psi's quotients (offset / (d d d), or
+    / (d r_floor^2) below r_floor: _psi_scale) and phi's (offset / d): the terms one
+    pair adds to sheep i's sep and coh sums, side by side for :func:`_accumulate_near`.
+    Each lane the scalar loop's own IEEE operations, in the same order; one 8-lane pass
+    even for a sheep with few near partners, where the vectorised loop would run its
+    scalar remainder. No bounds check (the rows have 8 slots to spare)."""
     doubles = ir.VectorType(ir.DoubleType(), 8)
 
     def codegen(context, builder, signature, args):
-        def slot(k):
+        def slot(k, scale=1):
             data = context.make_array(signature.args[k])(context, builder, args[k]).data
-            return builder.bitcast(builder.gep(data, [args[5]]), doubles.as_pointer())
+            at = builder.mul(args[4], ir.IntType(64)(scale))
+            return builder.bitcast(builder.gep(data, [at]), doubles.as_pointer())
 
         def splat(value):
             return _splat(builder, doubles, value)
+
+        def interleaved(a, b, run):  # a's and b's lanes in turns of ``run`` lanes
+            order = []
+            for first in range(0, a.type.count, run):
+                order += [first + k for k in range(run)]
+                order += [a.type.count + first + k for k in range(run)]
+            lanes = ir.VectorType(ir.IntType(32), len(order))
+            return builder.shuffle_vector(a, b, ir.Constant(lanes, order))
 
         sqrt = cgutils.get_or_insert_function(
             builder.module, ir.FunctionType(doubles, [doubles]), "llvm.sqrt.v8f64"
         )
         x, y = builder.load(slot(0), align=8), builder.load(slot(1), align=8)
         d = builder.call(sqrt, [builder.load(slot(2), align=8)])
-        r_floor = args[6]
+        r_floor = args[5]
         cube = builder.fmul(builder.fmul(d, d), d)
         below = builder.fmul(d, splat(builder.fmul(r_floor, r_floor)))
         scale = builder.select(builder.fcmp_ordered(">=", d, splat(r_floor)), cube, below)
         builder.store(d, slot(2), align=8)
-        builder.store(builder.fdiv(x, scale), slot(3), align=8)
-        builder.store(builder.fdiv(y, scale), slot(4), align=8)
-        builder.store(builder.fdiv(x, d), slot(0), align=8)
-        builder.store(builder.fdiv(y, d), slot(1), align=8)
+        psi = interleaved(builder.fdiv(x, scale), builder.fdiv(y, scale), 1)
+        phi = interleaved(builder.fdiv(x, d), builder.fdiv(y, d), 1)
+        terms = interleaved(psi, phi, 2)  # psi x, psi y, phi x, phi y of each candidate
+        at = builder.bitcast(slot(3, 4), terms.type.as_pointer())
+        builder.store(terms, at, align=8)
         return context.get_dummy_value()
 
-    return types.void(near_x, near_y, near_d, psi_x, psi_y, m, r_floor), codegen
+    return types.void(near_x, near_y, near_d, records, m, r_floor), codegen
+
+
+@intrinsic
+def _accumulate_near(typingctx, acc, records, near, place, near_d, n_near, r, q, heads):
+    """Sheep i's near pairs into the sums, in slot order (increasing j): for each slot m
+    < n_near with 0 < near_d[m] < r (N_i(t)) and j = place[near[m]], i's row (at 8 q)
+    gets (sep x, sep y, coh x, coh y) += records[4 m : 4 m + 4] (psi, phi) and (ali x,
+    ali y, count, spare) += j's heading row (h_x, h_y, 1, 0) at heads + 4 j, and j's row
+    the opposite: -= the same records, += i's heading row. i's two 4-lane sums stay in
+    registers through the loop; each lane is the scalar code's own IEEE addition, in the
+    same order (x - (-y) is x + y exactly), so the sums are bit-equal to it."""
+
+    def codegen(context, builder, signature, args):
+        def data(k):
+            return context.make_array(signature.args[k])(context, builder, args[k]).data
+
+        i64, quad = ir.IntType(64), ir.VectorType(ir.DoubleType(), 4)
+        sums, terms, partners, places, distance = (data(k) for k in range(5))
+        n_near, r, q, heads = args[5:]
+
+        def quad_at(base, index, scale):  # a pointer to the 4 doubles at base + scale index
+            at = builder.gep(base, [builder.mul(index, i64(scale))])
+            return builder.bitcast(at, quad.as_pointer())
+
+        def at_heads(index):
+            return builder.bitcast(
+                builder.gep(sums, [builder.add(heads, builder.mul(index, i64(4)))]),
+                quad.as_pointer(),
+            )
+
+        own = quad_at(sums, q, 8), quad_at(builder.gep(sums, [i64(4)]), q, 8)
+        total = [cgutils.alloca_once_value(builder, builder.load(at, align=8)) for at in own]
+        own_heading = builder.load(at_heads(q), align=8)
+        with cgutils.for_range(builder, n_near) as loop:
+            m = loop.index
+            d = builder.load(builder.gep(distance, [m]))
+            near = builder.and_(
+                builder.fcmp_ordered(">", d, ir.Constant(ir.DoubleType(), 0.0)),
+                builder.fcmp_ordered("<", d, r),
+            )
+            with builder.if_then(near, likely=True):
+                term = builder.load(quad_at(terms, m, 4), align=8)
+                j = builder.load(builder.gep(places, [builder.load(builder.gep(partners, [m]))]))
+                heading = builder.load(at_heads(j), align=8)
+                builder.store(builder.fadd(builder.load(total[0]), term), total[0])
+                builder.store(builder.fadd(builder.load(total[1]), heading), total[1])
+                row = quad_at(sums, j, 8), quad_at(builder.gep(sums, [i64(4)]), j, 8)
+                builder.store(builder.fsub(builder.load(row[0], align=8), term), row[0], align=8)
+                builder.store(
+                    builder.fadd(builder.load(row[1], align=8), own_heading), row[1], align=8
+                )
+        for at, value in zip(own, total, strict=True):
+            builder.store(builder.load(value), at, align=8)
+        return context.get_dummy_value()
+
+    arguments = (acc, records, near, place, near_d, n_near, r, q, heads)
+    return types.void(*arguments), codegen
 
 
 @intrinsic
@@ -235,7 +303,8 @@ def grid_work(N):
         np.empty(N, np.int64),
         np.zeros((2, 9 * N + 8)),
     )
-    return grid, (np.empty(N + 8, np.int64), np.zeros((5, N + 8))), np.empty(10 * N)
+    near = np.empty(N + 8, np.int64), np.zeros((3, N + 8)), np.zeros(4 * (N + 8))
+    return grid, near, np.empty(12 * N)
 
 
 @kernel_jit
@@ -347,14 +416,14 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     build_grid(sheep, r, grid)
     _, _, _, lists, _, place, positions = grid[0]
     list_x, list_y = positions[0], positions[1]
-    near, rows = grid[1]
-    near_x, near_y, near_d, psi_x, psi_y = rows[0], rows[1], rows[2], rows[3], rows[4]
-    acc = grid[2]  # rows of sums [8 N], then headings from 8 N on
+    near, rows, records = grid[1]
+    near_x, near_y, near_d = rows[0], rows[1], rows[2]
+    acc, heads = grid[2], 8 * N  # rows of sums [8 N], then heading rows from 8 N on
     for k in range(8 * N):
         acc[k] = 0.0
     for i in range(N):
-        h = 8 * N + 2 * place[i]
-        acc[h], acc[h + 1] = heading[i, 0], heading[i, 1]
+        h = heads + 4 * place[i]
+        acc[h], acc[h + 1], acc[h + 2], acc[h + 3] = heading[i, 0], heading[i, 1], 1.0, 0.0
     for i in range(N):
         xi, yi = sheep[i, 0], sheep[i, 1]
         n_near = 0  # the candidates within reach2, gathered branch-free
@@ -364,30 +433,8 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
                 list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n_near
             )
         for m in range(0, n_near, 8):  # 8 at a time: lanes past n_near are scratch
-            _near_terms8(near_x, near_y, near_d, psi_x, psi_y, m, r_floor)
-        q = place[i]
-        a = 8 * q
-        sep_x, sep_y, coh_x, coh_y = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
-        ali_x, ali_y, n_i = acc[a + 4], acc[a + 5], acc[a + 6]
-        minus_hx, minus_hy = -acc[8 * N + 2 * q], -acc[8 * N + 2 * q + 1]
-        for m in range(n_near):
-            if not (0.0 < near_d[m] < r):  # N_i(t): 0 < |p_j - p_i| < r
-                continue
-            j = place[near[m]]  # j's place in cell order
-            px, py, fx, fy = psi_x[m], psi_y[m], near_x[m], near_y[m]
-            sep_x += px
-            sep_y += py
-            coh_x += fx
-            coh_y += fy
-            ali_x += acc[8 * N + 2 * j]
-            ali_y += acc[8 * N + 2 * j + 1]
-            n_i += 1.0
-            # j's row: sep -= psi, coh -= phi; ali, count -= (-heading[i], -1), which
-            # is += (heading[i], 1) exactly; the spare slot -= 0, which keeps it.
-            subtract4(acc, 8 * j, px, py, fx, fy)
-            subtract4(acc, 8 * j + 4, minus_hx, minus_hy, -1.0, 0.0)
-        acc[a], acc[a + 1], acc[a + 2], acc[a + 3] = sep_x, sep_y, coh_x, coh_y
-        acc[a + 4], acc[a + 5], acc[a + 6] = ali_x, ali_y, n_i
+            _near_terms8(near_x, near_y, near_d, records, m, r_floor)
+        _accumulate_near(acc, records, near, place, near_d, n_near, r, place[i], heads)
     for i in range(N):
         a = 8 * place[i]
         sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
