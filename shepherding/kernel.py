@@ -45,7 +45,7 @@ from shepherding.kernel_bearing import (
     visible_by_bins,
 )
 from shepherding.kernel_cache import kernel_jit
-from shepherding.kernel_grid import GRID_MIN_N, grid_pair_sums, grid_work, subtract4
+from shepherding.kernel_grid import grid_work, neighbour_sums
 from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
 
@@ -247,9 +247,8 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
     sheep [N, 2], shepherds [M, 2] of which the sheep see only those ``present`` [M],
     prev_move [N, 2] = u(t-1). Each pair of sheep is visited once (i < j); its terms
     reach sheep i and j in increasing partner index, the reference's order, and
-    psi(-x) = -psi(x) exactly. Below GRID_MIN_N sheep every j > i is tried, sheep i's
-    sums kept in registers and sheep j's in rows of 8 (two 4-lane updates a pair); from
-    there :func:`shepherding.kernel_grid.grid_pair_sums` takes the candidates from a grid.
+    psi(-x) = -psi(x) exactly (:func:`shepherding.kernel_grid.neighbour_sums`, from
+    GRID_MIN_N sheep on with a grid).
     work: from sheep_work(N, M); its distance table is left holding
     :func:`sheep_shepherd_distances` of these positions, for the shepherds' N'_k.
     """
@@ -262,42 +261,7 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
         head[2 * i], head[2 * i + 1] = _phi(prev[2 * i], prev[2 * i + 1])
     for i in range(N):
         rep[i, 0], rep[i, 1], rep_count[i] = 0.0, 0.0, 0  # the pair sums: written in full
-    if N >= GRID_MIN_N:  # sheep-sheep partners from a neighbour grid
-        grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid)
-    else:  # every j > i; the sums in rows of 8, as the grid's (its scratch, unused here)
-        acc = grid[2]
-        for k in range(8 * N):
-            acc[k] = 0.0
-        for i in range(N):
-            xi, yi = sheep[i, 0], sheep[i, 1]
-            a = 8 * i
-            sep_x, sep_y, coh_x, coh_y = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]
-            ali_x, ali_y, n_i = acc[a + 4], acc[a + 5], acc[a + 6]
-            minus_hx, minus_hy = -head[2 * i], -head[2 * i + 1]
-            for j in range(i + 1, N):
-                dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
-                d2 = dx * dx + dy * dy
-                if d2 >= reach2:
-                    continue
-                d = math.sqrt(d2)
-                if not (0.0 < d < r):  # N_i(t): 0 < |p_j - p_i| < r
-                    continue
-                scale = _psi_scale(d, r_floor)
-                px, py = dx / scale, dy / scale
-                fx, fy = dx / d, dy / d
-                sep_x += px
-                sep_y += py
-                coh_x += fx
-                coh_y += fy
-                ali_x += head[2 * j]
-                ali_y += head[2 * j + 1]
-                n_i += 1.0
-                # j's row: sep -= psi, coh -= phi; ali, count -= (-heading[i], -1),
-                # which is += (heading[i], 1) exactly; the spare slot -= 0 keeps it.
-                subtract4(acc, 8 * j, px, py, fx, fy)
-                subtract4(acc, 8 * j + 4, minus_hx, minus_hy, -1.0, 0.0)
-            sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = sep_x, sep_y, coh_x, coh_y
-            ali[i, 0], ali[i, 1], count[i] = ali_x, ali_y, int(n_i)
+    neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid)
     sheep_shepherd_distances(sheep, shepherds, to_shepherds)
     for ell in range(M):  # ell increasing for every sheep: the reference's order
         if not present[ell]:

@@ -1,4 +1,4 @@
-"""A uniform grid over the flock for the kernel's sheep-sheep neighbour search.
+"""The kernel's sheep-sheep sums of Eq. (1), with a uniform grid over a large flock.
 
 Sheep see each other only within r (Section 2), so at large N most pairs are too far
 apart to matter. The grid buckets the sheep into square cells of side at least r, so
@@ -8,12 +8,13 @@ are visited in index order, no sorting), and :func:`build_grid` notes where each
 sits in its own cell's list. The candidates j > i for sheep i are then the rest of that
 list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
 adds every neighbour term in the reference's order, increasing partner index, and
-stays bit-equal to it. Below GRID_MIN_N sheep the kernel keeps its all-pairs loop.
-Compiled by ``kernel_jit`` (cached, no fastmath, no threads). Three small LLVM intrinsics do
-vector work numba does not emit by itself (8 candidates tested at once, 8 near pairs'
-sqrt and quotients at once, a row of sums updated at once); each lane is the scalar
-code's own IEEE operation. Their arrays have 8 slots to spare, so a last, partial pass
-reads past the end safely (those lanes are masked out or never read).
+stays bit-equal to it. Below GRID_MIN_N sheep every j > i is a candidate.
+Compiled by ``kernel_jit`` (cached, no fastmath, no threads). Three small LLVM
+intrinsics do vector work numba does not emit by itself (8 candidates tested at once,
+8 near pairs' sqrt and quotients at once, a sheep's near pairs added up in 4-lane
+registers); each lane is the scalar code's own IEEE operation. Their arrays have 8
+slots to spare, so a last, partial pass reads past the end safely (those lanes are
+masked out or never read).
 """
 
 from __future__ import annotations
@@ -28,16 +29,20 @@ from numba.extending import intrinsic
 from shepherding.kernel_cache import kernel_jit
 
 # From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10,
-# bottom_left seed 0, us a step, all pairs / grid; issue 16, session 5): N = 50 10.0 /
-# 12.1, N = 75 16.4-17.1 / 17.5-17.7, N = 100 24.1-24.6 / 23.7-24.3 (ots_strombom's
-# gathered flock 23.3 / 23.5-24.2), N = 150 49.6-50.2 / 44.0-45.8: even at 100.
-GRID_MIN_N = 100
+# bottom_left seed 0, us a step, all pairs / grid, proposed and ots_strombom; issue 16,
+# session 11): N = 50 11.5 / 12.9 and 11.2 / 11.7, N = 60 14.3 / 14.3 and 13.2 / 12.9,
+# N = 75 20.1 / 18.4 and 19.6 / 18.2, N = 100 30.4 / 24.0 and 26.5 / 22.6.
+GRID_MIN_N = 64
 # The cells are a little wider than r, so rounding in the cell index can never put two
 # sheep closer than r into cells two apart (the index errors are ~1e-12 cells at most).
 CELL_MARGIN = 1.0 + 1e-6
 # Cells at most this many per sheep (plus a few): a flock scattered far apart gets
 # coarser cells instead of a huge, mostly empty grid. Coarser cells only add candidates.
 CELLS_PER_SHEEP = 2
+# Near pairs listed, for a run of sheep, before their terms are taken 8 at a time over
+# the whole list and added up sheep by sheep: a sheep's own few would leave most of
+# the 8 lanes idle.
+NEAR_BLOCK = 1024
 
 
 def _splat(builder, vector, value):
@@ -45,25 +50,6 @@ def _splat(builder, vector, value):
     lanes = ir.VectorType(ir.IntType(32), vector.count)
     first = builder.insert_element(ir.Constant(vector, ir.Undefined), value, lanes.element(0))
     return builder.shuffle_vector(first, first, ir.Constant(lanes, [0] * vector.count))
-
-
-@intrinsic
-def subtract4(typingctx, row, at, a0, a1, a2, a3):
-    """row[at : at + 4] -= (a0, a1, a2, a3) as one 4-lane vector load, subtraction and
-    store: each lane the same IEEE subtraction as the scalar one (no fast-math flags),
-    in a quarter of the instructions. No bounds check (the caller's indices are in)."""
-
-    def codegen(context, builder, signature, args):
-        vector = ir.VectorType(ir.DoubleType(), 4)
-        data = context.make_array(signature.args[0])(context, builder, args[0]).data
-        slot = builder.bitcast(builder.gep(data, [args[1]]), vector.as_pointer())
-        terms = ir.Constant(vector, ir.Undefined)
-        for lane, value in enumerate(args[2:]):
-            terms = builder.insert_element(terms, value, ir.IntType(32)(lane))
-        builder.store(builder.fsub(builder.load(slot, align=8), terms), slot, align=8)
-        return context.get_dummy_value()
-
-    return types.void(row, at, a0, a1, a2, a3), codegen
 
 
 @intrinsic
@@ -115,9 +101,9 @@ def _near_terms8(typingctx, near_x, near_y, near_d, records, m, r_floor):
 
 
 @intrinsic
-def _accumulate_near(typingctx, acc, records, near, place, near_d, n_near, r, q, heads):
+def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, r, q, heads):
     """Sheep i's near pairs into the sums, in slot order (increasing j): for each slot m
-    < n_near with 0 < near_d[m] < r (N_i(t)) and j = place[near[m]], i's row (at 8 q)
+    in first .. stop - 1 with 0 < near_d[m] < r (N_i(t)) and j = place[near[m]], i's row (at 8 q)
     gets (sep x, sep y, coh x, coh y) += records[4 m : 4 m + 4] (psi, phi) and (ali x,
     ali y, count, spare) += j's heading row (h_x, h_y, 1, 0) at heads + 4 j, and j's row
     the opposite: -= the same records, += i's heading row. i's two 4-lane sums stay in
@@ -130,7 +116,7 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, n_near, r, q,
 
         i64, quad = ir.IntType(64), ir.VectorType(ir.DoubleType(), 4)
         sums, terms, partners, places, distance = (data(k) for k in range(5))
-        n_near, r, q, heads = args[5:]
+        first, stop, r, q, heads = args[5:]
 
         def quad_at(base, index, scale):  # a pointer to the 4 doubles at base + scale index
             at = builder.gep(base, [builder.mul(index, i64(scale))])
@@ -145,8 +131,8 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, n_near, r, q,
         own = quad_at(sums, q, 8), quad_at(builder.gep(sums, [i64(4)]), q, 8)
         total = [cgutils.alloca_once_value(builder, builder.load(at, align=8)) for at in own]
         own_heading = builder.load(at_heads(q), align=8)
-        with cgutils.for_range(builder, n_near) as loop:
-            m = loop.index
+        with cgutils.for_range(builder, builder.sub(stop, first)) as loop:
+            m = builder.add(first, loop.index)
             d = builder.load(builder.gep(distance, [m]))
             near = builder.and_(
                 builder.fcmp_ordered(">", d, ir.Constant(ir.DoubleType(), 0.0)),
@@ -167,7 +153,7 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, n_near, r, q,
             builder.store(builder.load(value), at, align=8)
         return context.get_dummy_value()
 
-    arguments = (acc, records, near, place, near_d, n_near, r, q, heads)
+    arguments = (acc, records, near, place, near_d, first, stop, r, q, heads)
     return types.void(*arguments), codegen
 
 
@@ -286,13 +272,13 @@ def _left_packed(builder, gathered, within, n, data):
 
 
 def grid_work(N):
-    """Scratch for :func:`grid_pair_sums`, reused between steps: the grid (cell of each
+    """Scratch for :func:`neighbour_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists [9 N + 8], sheep per cell [cells],
     each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]), one
-    sheep's near partners (index [N + 8]; offset x, y, then phi(offset) x, y; squared
-    distance, then distance; psi(offset) x, y [5, N + 8]) and the sums in cell order (a
-    row of 8 a sheep, then the headings: [10 N])."""
+    sheep's near partners (index [N + 8]; offset x, y and squared distance, then
+    distance [3, N + 8]; psi and phi of each, 4 slots a partner [4 (N + 8)]) and the sums
+    in cell order (a row of 8 a sheep, then a heading row of 4: [12 N])."""
     cells = CELLS_PER_SHEEP * N + 16
     grid = (
         np.empty(N, np.int64),
@@ -303,7 +289,13 @@ def grid_work(N):
         np.empty(N, np.int64),
         np.zeros((2, 9 * N + 8)),
     )
-    near = np.empty(N + 8, np.int64), np.zeros((3, N + 8)), np.zeros(4 * (N + 8))
+    size = NEAR_BLOCK + N + 8
+    near = (
+        np.empty(size, np.int64),
+        np.zeros((3, size)),
+        np.zeros(4 * size),
+        np.empty(N + 1, np.int64),
+    )
     return grid, near, np.empty(12 * N)
 
 
@@ -394,7 +386,7 @@ def later_partners(i, grid):
 
 
 @kernel_jit
-def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid):
+def neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, grid):
     """Write, for every sheep i, the sums over j in N_i(t) (0 < |p_j - p_i| < r) of
     psi(p_j - p_i) into sep[i], of phi(p_j - p_i) into coh[i], of heading[j] =
     phi(u_j(t-1)) into ali[i] and their number into count[i] (Eq. 1's sums; [N, 2] /
@@ -402,21 +394,28 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
 
     Each pair is visited once (i < j, i increasing) and reaches both sheep, so every
     sheep gets its terms in increasing partner index, the reference's order, and
-    psi(-x) = -psi(x) exactly. Candidates come from the grid, their positions from its
-    lists (read in a row, 8 at a time, the last pass masked at the list's end); those
-    with |p_j - p_i|^2 < reach2 (r^2 and a hair) are gathered, their sqrt and quotients
-    taken 8 at a time (a sheep's few near partners would otherwise go through the
-    scalar remainder of a vectorised loop), and the exact test on the distance decides.
-    The sums build up from +0 in rows of 8 (sep, coh, ali, the count as a float, exact,
-    and a spare) in cell order, so one pair's writes to sheep j are two vector updates
-    of one cache line and near sheep's rows lie near each other. grid: from
-    grid_work(N).
+    psi(-x) = -psi(x) exactly. Sheep i's candidates j > i with |p_j - p_i|^2 < reach2
+    (r^2 and a hair) are listed: from GRID_MIN_N sheep on from the grid's lists (read in
+    a row, 8 at a time, the last pass masked at the list's end, and gathered
+    branch-free), below it every j > i in a scalar loop (at N = 50 most candidates are
+    far, and a branch skips them for less). Their sqrt and quotients are taken 8 at a
+    time (a sheep's few near partners would otherwise go through the scalar remainder
+    of a vectorised loop), and :func:`_accumulate_near` adds them up, the exact test on
+    the distance deciding. The sums build up from +0 in rows of 8 (sep, coh, ali, the
+    count as a float, exact, and a spare) in cell order, so one pair's writes to sheep j
+    are two vector updates of one cache line and near sheep's rows lie near each other.
+    grid: from grid_work(N).
     """
     N = sheep.shape[0]
-    build_grid(sheep, r, grid)
+    gridded = N >= GRID_MIN_N
     _, _, _, lists, _, place, positions = grid[0]
+    if gridded:
+        build_grid(sheep, r, grid)
+    else:
+        for i in range(N):
+            place[i] = i
     list_x, list_y = positions[0], positions[1]
-    near, rows, records = grid[1]
+    near, rows, records, starts = grid[1]
     near_x, near_y, near_d = rows[0], rows[1], rows[2]
     acc, heads = grid[2], 8 * N  # rows of sums [8 N], then heading rows from 8 N on
     for k in range(8 * N):
@@ -424,17 +423,34 @@ def grid_pair_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     for i in range(N):
         h = heads + 4 * place[i]
         acc[h], acc[h + 1], acc[h + 2], acc[h + 3] = heading[i, 0], heading[i, 1], 1.0, 0.0
+    listed, done = 0, 0  # near candidates listed; sheep whose sums are complete
     for i in range(N):
+        starts[i] = listed  # sheep i's candidates within reach2 from here on
         xi, yi = sheep[i, 0], sheep[i, 1]
-        n_near = 0  # the candidates within reach2, gathered branch-free
-        first, stop = later_partners(i, grid)
-        for m in range(first, stop, 8):  # 8 at a time, the last pass masked at stop
-            n_near = _gather_near8(
-                list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n_near
-            )
-        for m in range(0, n_near, 8):  # 8 at a time: lanes past n_near are scratch
-            _near_terms8(near_x, near_y, near_d, records, m, r_floor)
-        _accumulate_near(acc, records, near, place, near_d, n_near, r, place[i], heads)
+        if gridded:
+            first, stop = later_partners(i, grid)
+            for m in range(first, stop, 8):  # 8 at a time, the last pass masked at stop
+                listed = _gather_near8(
+                    *(list_x, list_y, lists, m, stop, xi, yi, reach2),
+                    *(near, near_x, near_y, near_d, listed),
+                )
+        else:
+            for j in range(i + 1, N):
+                dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
+                d2 = dx * dx + dy * dy
+                if d2 < reach2:
+                    near[listed], near_x[listed], near_y[listed], near_d[listed] = j, dx, dy, d2
+                    listed += 1
+        if listed >= NEAR_BLOCK or i == N - 1:
+            starts[i + 1] = listed
+            for m in range(0, listed, 8):  # 8 at a time: lanes past listed are scratch
+                _near_terms8(near_x, near_y, near_d, records, m, r_floor)
+            for k in range(done, i + 1):
+                _accumulate_near(
+                    *(acc, records, near, place, near_d),
+                    *(starts[k], starts[k + 1], r, place[k], heads),
+                )
+            listed, done = 0, i + 1
     for i in range(N):
         a = 8 * place[i]
         sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = acc[a], acc[a + 1], acc[a + 2], acc[a + 3]

@@ -31,7 +31,7 @@ present, model = np.ones(M, np.bool_), pack_model(Params(N=N))
 sheep_moves(sheep, shepherds, present, np.zeros((N, 2)), model, move, work)
 print(move.sum().hex())
 """
-# An edit inside grid_pair_sums (kernel_grid.py) that changes every separation term.
+# An edit inside neighbour_sums (kernel_grid.py) that changes every separation term.
 GRID_LINE = "sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = acc[a], acc[a + 1]"
 GRID_EDIT = "sep[i, 0], sep[i, 1], coh[i, 0], coh[i, 1] = 1.5 * acc[a], acc[a + 1]"
 
