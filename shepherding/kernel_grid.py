@@ -398,9 +398,9 @@ def neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     (r^2 and a hair) are listed: from GRID_MIN_N sheep on from the grid's lists (read in
     a row, 8 at a time, the last pass masked at the list's end, and gathered
     branch-free), below it every j > i in a scalar loop (at N = 50 most candidates are
-    far, and a branch skips them for less). Their sqrt and quotients are taken 8 at a
-    time (a sheep's few near partners would otherwise go through the scalar remainder
-    of a vectorised loop), and :func:`_accumulate_near` adds them up, the exact test on
+    far, and a branch skips them for less). Once a run of sheep has NEAR_BLOCK listed
+    (or the last sheep is listed), their sqrt and quotients are taken 8 at a time over
+    the whole list and :func:`_accumulate_near` adds each sheep's up, the exact test on
     the distance deciding. The sums build up from +0 in rows of 8 (sep, coh, ali, the
     count as a float, exact, and a spare) in cell order, so one pair's writes to sheep j
     are two vector updates of one cache line and near sheep's rows lie near each other.
