@@ -29,10 +29,11 @@ from numba.extending import intrinsic
 from shepherding.kernel_cache import kernel_jit
 
 # From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10,
-# bottom_left seed 0, us a step, all pairs / grid, proposed and ots_strombom; issue 16,
-# session 11): N = 50 11.5 / 12.9 and 11.2 / 11.7, N = 60 14.3 / 14.3 and 13.2 / 12.9,
-# N = 75 20.1 / 18.4 and 19.6 / 18.2, N = 100 30.4 / 24.0 and 26.5 / 22.6.
-GRID_MIN_N = 64
+# bottom_left seed 0, us a step, one list / grid, proposed and ots_strombom; issue 16,
+# session 11): N = 50 11.1 / 12.9 and 10.8 / 12.1, N = 100 24.5 / 27.2 and 22.8 / 24.9,
+# N = 150 47.2 / 45.1 and 48.2 / 48.7 (another run 48.6 / 49.3 and 50.0 / 51.9),
+# N = 175 61.4 / 56.7 and 59.0 / 54.9, N = 200 70.4 / 64.0 and 80.2 / 76.9.
+GRID_MIN_N = 150
 # The cells are a little wider than r, so rounding in the cell index can never put two
 # sheep closer than r into cells two apart (the index errors are ~1e-12 cells at most).
 CELL_MARGIN = 1.0 + 1e-6
@@ -169,6 +170,23 @@ def _gather_near8(
     (vcompress); with AVX2 a left-pack by table (:func:`_left_packed`); else 8
     branch-free rounds that store each lane at the count and add its bit to it (LLVM
     would expand a compress-store into a branch per lane)."""
+    arguments = (list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n)
+    return types.int64(*arguments), _gathering(skip_empty=False)
+
+
+@intrinsic
+def _gather_near8_sparse(
+    typingctx, list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n
+):
+    """:func:`_gather_near8` that writes nothing when none of the 8 is within reach2: a
+    branch that pays where most candidates are far (every j > i below GRID_MIN_N) and
+    costs where most are near (the grid's lists: 1-4 % slower at N = 200 to 2,000)."""
+    arguments = (list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n)
+    return types.int64(*arguments), _gathering(skip_empty=True)
+
+
+def _gathering(skip_empty: bool):
+    """The codegen of :func:`_gather_near8` (and, skip_empty, of its sparse form)."""
     doubles, ints = ir.VectorType(ir.DoubleType(), 8), ir.VectorType(ir.IntType(64), 8)
 
     def codegen(context, builder, signature, args):
@@ -190,13 +208,20 @@ def _gather_near8(
         within = builder.and_(builder.fcmp_ordered("<", d2, splat(args[7])), in_range)
         gathered = tuple(zip((8, 9, 10, 11), (load(2, ints), dx, dy, d2), strict=True))
         if _has_feature(context, "avx512f"):
-            return _compress_stored(builder, gathered, within, args[12], data)
-        if _has_feature(context, "avx2"):
-            return _left_packed(builder, gathered, within, args[12], data)
-        return _stored_by_rounds(builder, gathered, within, args[12], data)
+            store = _compress_stored
+        elif _has_feature(context, "avx2"):
+            store = _left_packed
+        else:
+            store = _stored_by_rounds
+        if not skip_empty:
+            return store(builder, gathered, within, args[12], data)
+        count = cgutils.alloca_once_value(builder, args[12])
+        bits = builder.bitcast(within, ir.IntType(8))
+        with builder.if_then(builder.icmp_unsigned("!=", bits, ir.IntType(8)(0))):
+            builder.store(store(builder, gathered, within, args[12], data), count)
+        return builder.load(count)
 
-    arguments = (list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n)
-    return types.int64(*arguments), codegen
+    return codegen
 
 
 def _has_feature(context, feature: str) -> bool:
@@ -395,10 +420,10 @@ def neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     Each pair is visited once (i < j, i increasing) and reaches both sheep, so every
     sheep gets its terms in increasing partner index, the reference's order, and
     psi(-x) = -psi(x) exactly. Sheep i's candidates j > i with |p_j - p_i|^2 < reach2
-    (r^2 and a hair) are listed: from GRID_MIN_N sheep on from the grid's lists (read in
-    a row, 8 at a time, the last pass masked at the list's end, and gathered
-    branch-free), below it every j > i in a scalar loop (at N = 50 most candidates are
-    far, and a branch skips them for less). Once a run of sheep has NEAR_BLOCK listed
+    (r^2 and a hair) are listed, from the grid's lists from GRID_MIN_N sheep on, below it
+    from one list of every sheep: read in a row, 8 at a time, the last pass masked at
+    the list's end, and gathered branch-free (below GRID_MIN_N, where most candidates
+    are far, a pass with none near writes nothing). Once a run of sheep has NEAR_BLOCK listed
     (or the last sheep is listed), their sqrt and quotients are taken 8 at a time over
     the whole list and :func:`_accumulate_near` adds each sheep's up, the exact test on
     the distance deciding. The sums build up from +0 in rows of 8 (sep, coh, ali, the
@@ -409,12 +434,13 @@ def neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     N = sheep.shape[0]
     gridded = N >= GRID_MIN_N
     _, _, _, lists, _, place, positions = grid[0]
+    list_x, list_y = positions[0], positions[1]
     if gridded:
         build_grid(sheep, r, grid)
-    else:
+    else:  # one list of every sheep in index order
         for i in range(N):
-            place[i] = i
-    list_x, list_y = positions[0], positions[1]
+            place[i], lists[i] = i, i
+            list_x[i], list_y[i] = sheep[i, 0], sheep[i, 1]
     near, rows, records, starts = grid[1]
     near_x, near_y, near_d = rows[0], rows[1], rows[2]
     acc, heads = grid[2], 8 * N  # rows of sums [8 N], then heading rows from 8 N on
@@ -435,12 +461,11 @@ def neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
                     *(near, near_x, near_y, near_d, listed),
                 )
         else:
-            for j in range(i + 1, N):
-                dx, dy = sheep[j, 0] - xi, sheep[j, 1] - yi  # p_j - p_i
-                d2 = dx * dx + dy * dy
-                if d2 < reach2:
-                    near[listed], near_x[listed], near_y[listed], near_d[listed] = j, dx, dy, d2
-                    listed += 1
+            for m in range(i + 1, N, 8):  # every j > i, 8 at a time
+                listed = _gather_near8_sparse(
+                    *(list_x, list_y, lists, m, N, xi, yi, reach2),
+                    *(near, near_x, near_y, near_d, listed),
+                )
         if listed >= NEAR_BLOCK or i == N - 1:
             starts[i + 1] = listed
             for m in range(0, listed, 8):  # 8 at a time: lanes past listed are scratch

@@ -22,7 +22,7 @@ PROBE = """
 import numpy as np
 from shepherding import Params
 from shepherding.kernel import pack_model, sheep_moves, sheep_work
-N, M = 120, 2
+N, M = 160, 2
 rng = np.random.default_rng(0)
 sheep, shepherds = rng.uniform(0, 60, (N, 2)), rng.uniform(0, 60, (M, 2))
 move = np.empty((N, 2))

@@ -29,7 +29,13 @@ from shepherding.kernel import (
     step_fast_py,
 )
 from shepherding.kernel_bearing import reference_gap
-from shepherding.kernel_grid import GRID_MIN_N, build_grid, grid_work, later_partners
+from shepherding.kernel_grid import (
+    GRID_MIN_N,
+    NEAR_BLOCK,
+    build_grid,
+    grid_work,
+    later_partners,
+)
 from shepherding.shepherds import visible_under_occlusion
 from shepherding.simulation import _simulate_reference
 
@@ -109,6 +115,21 @@ def test_one_step_at_n_500_is_bit_identical(algorithm, kind):
     sheep, shepherds, prev = _state(kind, 500, 10, 5)
     expected = step(algorithm, sheep, shepherds, prev, PARAMS)
     actual = step_fast_py(algorithm, sheep, shepherds, prev, PARAMS)
+    for a, e in zip(actual, expected, strict=True):
+        np.testing.assert_array_equal(a, e)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_one_step_just_below_the_grid_is_bit_identical(kind):
+    """Every sheep in one list; packed, more near pairs than NEAR_BLOCK, so their terms
+    are taken in several runs of sheep."""
+    N = GRID_MIN_N - 1
+    sheep, shepherds, prev = _state(kind, N, 10, 7)
+    if kind == "packed":
+        distance = np.linalg.norm(sheep[None, :, :] - sheep[:, None, :], axis=-1)
+        assert np.count_nonzero(np.triu(distance < PARAMS.r, 1)) > 3 * NEAR_BLOCK
+    expected = step("proposed", sheep, shepherds, prev, PARAMS)
+    actual = step_fast_py("proposed", sheep, shepherds, prev, PARAMS)
     for a, e in zip(actual, expected, strict=True):
         np.testing.assert_array_equal(a, e)
 
