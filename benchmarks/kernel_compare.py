@@ -16,15 +16,14 @@ import sys
 
 from machine_speed import speed_line
 
+from shepherding.algorithms import ALGORITHMS
+
 CHILD = r"""
 import json, sys, time
-from shepherding import ALGORITHMS, Params, initial_state
+from shepherding import Params, initial_state
 from shepherding.kernel import simulate_fast
-out = {}
-cases = [(algo, 50, M) for algo in ALGORITHMS for M in (1, 10)]
-if sys.argv[1] == "large":
-    cases += [("proposed", N, 10) for N in (200, 1000, 2000)]
-for algo, N, M in cases:
+out = []
+for algo, N, M in json.loads(sys.argv[1]):
     p = Params(N=N)
     sheep, shepherds = initial_state("bottom_left", M, 0, p)
     simulate_fast(algo, sheep, shepherds, p)
@@ -32,22 +31,37 @@ for algo, N, M in cases:
     while spent < 0.6:
         t = time.process_time(); r = simulate_fast(algo, sheep, shepherds, p)
         e = time.process_time() - t; spent += e; best = min(best, e / r.steps)
-    name = f"{algo} M={M}" if N == 50 else f"{algo} M={M} N={N}"
-    out[name] = (best * 1e6, int(r.steps), float(r.path_length))
+    out.append((best * 1e6, int(r.steps), float(r.path_length)))
 print(json.dumps(out))
 """
 
 
-def timings(code_dir: str, large: bool) -> dict:
-    """{case: (us per step, steps, path length)} measured by ``code_dir``'s own code."""
+def timings_of(code_dir: str, cases: list[tuple[str, int, int]]) -> dict:
+    """{(algorithm, N, M): (us per step, steps, path length)} of whole trials (bottom_left,
+    seed 0), measured by ``code_dir``'s own code in a fresh process."""
     env = dict(os.environ, PYTHONPATH=code_dir)
-    which = "large" if large else "small"
     done = subprocess.run(
-        [sys.executable, "-c", CHILD, which], env=env, cwd=code_dir, capture_output=True, text=True
+        [sys.executable, "-c", CHILD, json.dumps(cases)],
+        env=env,
+        cwd=code_dir,
+        capture_output=True,
+        text=True,
     )
     if done.returncode != 0:
         sys.exit(f"{code_dir}: the timing run failed: {done.stderr.strip().splitlines()[-1]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    values = json.loads(done.stdout.strip().splitlines()[-1])
+    return {tuple(case): tuple(value) for case, value in zip(cases, values, strict=True)}
+
+
+def timings(code_dir: str, large: bool) -> dict:
+    """{case name: (us per step, steps, path length)} of this script's cases."""
+    cases = [(algo, 50, M) for algo in ALGORITHMS for M in (1, 10)]
+    if large:
+        cases += [("proposed", N, 10) for N in (200, 1000, 2000)]
+    named = {}
+    for (algo, N, M), value in timings_of(code_dir, cases).items():
+        named[f"{algo} M={M}" if N == 50 else f"{algo} M={M} N={N}"] = value
+    return named
 
 
 def main() -> None:

@@ -28,11 +28,10 @@ from numba.extending import intrinsic
 
 from shepherding.kernel_cache import kernel_jit
 
-# From this many sheep on the kernel uses the grid. Measured over whole trials (M = 10,
-# bottom_left seed 0, us a step, one list / grid, proposed and ots_strombom; issue 16,
-# session 11): N = 50 11.1 / 12.9 and 10.8 / 12.1, N = 100 24.5 / 27.2 and 22.8 / 24.9,
-# N = 150 47.2 / 45.1 and 48.2 / 48.7 (another run 48.6 / 49.3 and 50.0 / 51.9),
-# N = 175 61.4 / 56.7 and 59.0 / 54.9, N = 200 70.4 / 64.0 and 80.2 / 76.9.
+# From this many sheep on the kernel uses the grid. `python benchmarks/grid_threshold.py`
+# (whole trials, M = 10, grid / one list for proposed and ots_strombom; issue 16,
+# session 11): N = 50 1.116x and 1.082x, N = 100 0.988x and 1.025x, N = 150 0.977x and
+# 1.027x, N = 175 0.969x and 0.993x, N = 200 0.917x and 0.971x.
 GRID_MIN_N = 150
 # The cells are a little wider than r, so rounding in the cell index can never put two
 # sheep closer than r into cells two apart (the index errors are ~1e-12 cells at most).
