@@ -58,9 +58,9 @@ def _near_terms8(typingctx, near_x, near_y, near_d, records, m, r_floor):
     into records, 4 slots a candidate from 4 m on, psi's quotients (offset / (d d d), or
     / (d r_floor^2) below r_floor: _psi_scale) and phi's (offset / d): the terms one
     pair adds to sheep i's sep and coh sums, side by side for :func:`_accumulate_near`.
-    Each lane the scalar loop's own IEEE operations, in the same order; one 8-lane pass
-    even for a sheep with few near partners, where the vectorised loop would run its
-    scalar remainder. No bounds check (the rows have 8 slots to spare)."""
+    Each lane the scalar loop's own IEEE operations, in the same order, and a last,
+    partial pass 8 lanes too, where a vectorised loop would run its scalar remainder.
+    No bounds check (the rows have 8 slots to spare)."""
     doubles = ir.VectorType(ir.DoubleType(), 8)
 
     def codegen(context, builder, signature, args):
@@ -103,8 +103,8 @@ def _near_terms8(typingctx, near_x, near_y, near_d, records, m, r_floor):
 @intrinsic
 def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, r, q, heads):
     """Sheep i's near pairs into the sums, in slot order (increasing j): for each slot m
-    in first .. stop - 1 with 0 < near_d[m] < r (N_i(t)) and j = place[near[m]], i's row (at 8 q)
-    gets (sep x, sep y, coh x, coh y) += records[4 m : 4 m + 4] (psi, phi) and (ali x,
+    in first .. stop - 1 with 0 < near_d[m] < r (N_i(t)) and j = place[near[m]], i's row
+    (at 8 q) gets (sep x, sep y, coh x, coh y) += records[4 m : 4 m + 4] (psi, phi) and (ali x,
     ali y, count, spare) += j's heading row (h_x, h_y, 1, 0) at heads + 4 j, and j's row
     the opposite: -= the same records, += i's heading row. i's two 4-lane sums stay in
     registers through the loop; each lane is the scalar code's own IEEE addition, in the
