@@ -21,11 +21,10 @@ numbers; without noise the kernel is handed no block at all.
 The per-shepherd helpers are inlined (``inline="always"``), and so are
 :func:`shepherd_moves` and :func:`count_in_goal` into the step: with numba's reference
 counting, at M = 10 the calls cost more than the work, and the two took 2-4 % of a
-step at N = 50, M = 1. Parameters
-travel as one float64 array with a slot per name in MODEL_FIELDS; the algorithm as a
-small tuple of ints from its row's fields (RULE_FIELDS, :mod:`shepherding.algorithms`),
-never as a name. Equation numbers are the paper's as typeset: (1) the sheep forces,
-(3) the target rule, (4) v_k2.
+step at N = 50, M = 1. Parameters travel as one float64 array with a slot per name in
+MODEL_FIELDS; the algorithm as a small tuple of ints from its row's fields
+(RULE_FIELDS, :mod:`shepherding.algorithms`), never as a name. Equation numbers are the
+paper's as typeset: (1) the sheep forces, (3) the target rule, (4) v_k2.
 """
 
 from __future__ import annotations

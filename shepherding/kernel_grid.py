@@ -122,15 +122,10 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, 
             at = builder.gep(base, [builder.mul(index, i64(scale))])
             return builder.bitcast(at, quad.as_pointer())
 
-        def at_heads(index):
-            return builder.bitcast(
-                builder.gep(sums, [builder.add(heads, builder.mul(index, i64(4)))]),
-                quad.as_pointer(),
-            )
-
+        heading_rows = builder.gep(sums, [heads])
         own = quad_at(sums, q, 8), quad_at(builder.gep(sums, [i64(4)]), q, 8)
         total = [cgutils.alloca_once_value(builder, builder.load(at, align=8)) for at in own]
-        own_heading = builder.load(at_heads(q), align=8)
+        own_heading = builder.load(quad_at(heading_rows, q, 4), align=8)
         with cgutils.for_range(builder, builder.sub(stop, first)) as loop:
             m = builder.add(first, loop.index)
             d = builder.load(builder.gep(distance, [m]))
@@ -141,7 +136,7 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, 
             with builder.if_then(near, likely=True):
                 term = builder.load(quad_at(terms, m, 4), align=8)
                 j = builder.load(builder.gep(places, [builder.load(builder.gep(partners, [m]))]))
-                heading = builder.load(at_heads(j), align=8)
+                heading = builder.load(quad_at(heading_rows, j, 4), align=8)
                 builder.store(builder.fadd(builder.load(total[0]), term), total[0])
                 builder.store(builder.fadd(builder.load(total[1]), heading), total[1])
                 row = quad_at(sums, j, 8), quad_at(builder.gep(sums, [i64(4)]), j, 8)
@@ -299,18 +294,20 @@ def grid_work(N):
     """Scratch for :func:`neighbour_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists [9 N + 8], sheep per cell [cells],
-    each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]), one
-    sheep's near partners (index [N + 8]; offset x, y and squared distance, then
-    distance [3, N + 8]; psi and phi of each, 4 slots a partner [4 (N + 8)]) and the sums
-    in cell order (a row of 8 a sheep, then a heading row of 4: [12 N])."""
+    each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]; the
+    lists and places start as the identity, the one list used below GRID_MIN_N), a run
+    of sheep's near partners (S = NEAR_BLOCK + N + 8: index [S]; offset x, y and squared
+    distance, then distance [3, S]; psi and phi of each, 4 slots a partner [4 S]; where
+    each sheep's start [N + 1]) and the sums in cell order (a row of 8 a sheep, then a
+    heading row of 4: [12 N])."""
     cells = CELLS_PER_SHEEP * N + 16
     grid = (
         np.empty(N, np.int64),
         np.empty(N, np.int64),
         np.empty(cells + 1, np.int64),
-        np.zeros(9 * N + 8, np.int64),
+        np.arange(9 * N + 8, dtype=np.int64),
         np.empty(cells, np.int64),
-        np.empty(N, np.int64),
+        np.arange(N, dtype=np.int64),
         np.zeros((2, 9 * N + 8)),
     )
     size = NEAR_BLOCK + N + 8
@@ -436,9 +433,8 @@ def neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
     list_x, list_y = positions[0], positions[1]
     if gridded:
         build_grid(sheep, r, grid)
-    else:  # one list of every sheep in index order
+    else:  # one list of every sheep in index order (lists, place: grid_work's identity)
         for i in range(N):
-            place[i], lists[i] = i, i
             list_x[i], list_y[i] = sheep[i, 0], sheep[i, 1]
     near, rows, records, starts = grid[1]
     near_x, near_y, near_d = rows[0], rows[1], rows[2]
