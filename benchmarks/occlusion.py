@@ -21,17 +21,18 @@ import time
 from functools import partial
 
 import numpy as np
-from numba import njit
 
 import shepherding.kernel as kernel
 from shepherding import Params, initial_state, kernel_cache
 
 kernel_cache.install(__file__)  # its replays inline kernel code: stamped with the kernel
+# compiled as the kernel is (no reference counting, which would add its cost back)
+replay_jit = kernel_cache.kernel_jit
 
 REPEATS, ROUNDS = 3, 5
 
 
-@njit(cache=True)
+@replay_jit
 def _replay(part, path, shepherd_path, theta, r_shepherd, work, repeats):
     """part 0: distances and |N'_k|; 1: and the sort; 2: and occlusion_visible."""
     distance, kept = work[2], work[6]
@@ -53,10 +54,9 @@ def _replay(part, path, shepherd_path, theta, r_shepherd, work, repeats):
     return total
 
 
-@njit(cache=True)
-def _replay_law(rule, path, shepherd_path, model, work, distances, views, repeats):
-    M = shepherd_path.shape[1]
-    move, present, noise = np.empty((M, 2)), np.ones(M, np.bool_), np.empty((0, 0, 2))
+@replay_jit
+def _replay_law(rule, path, shepherd_path, model, work, distances, views, law, repeats):
+    move, present, noise = law
     for _ in range(repeats):
         for t in range(path.shape[0]):
             kernel.sheep_shepherd_distances(path[t], shepherd_path[t], distances)
@@ -104,15 +104,17 @@ def main(N: int = 50, M: int = 10) -> None:
         f"  sort {per[1] - per[0]:.3f}, offsets and kept test {per[2] - per[1]:.3f}, "
         f"occlusion_visible {per[2] - per[0]:.3f} us per shepherd and step"
     )
-    model, law = kernel.pack_model(params), {}
+    model, law_us = kernel.pack_model(params), {}
     for algorithm in ("fat", "fat_occ"):
         work, distances = kernel.shepherd_work(N, M), np.empty((M, N))
         rule = kernel.rule_codes(algorithm)
         views = kernel.view_work(1, M)
-        run = partial(_replay_law, rule, path, shepherd_path, model, work, distances, views)
-        law[algorithm] = _best_us(run, steps)
-        print(f"  shepherd_moves {algorithm:8s} {law[algorithm]:6.2f} us per step (with the table)")
-    extra = law["fat_occ"] - law["fat"]
+        law = (np.empty((M, 2)), np.ones(M, np.bool_), np.empty((0, 0, 2)))
+        run = partial(_replay_law, rule, path, shepherd_path, model, work, distances, views, law)
+        law_us[algorithm] = _best_us(run, steps)
+        us = law_us[algorithm]
+        print(f"  shepherd_moves {algorithm:8s} {us:6.2f} us per step (with the table)")
+    extra = law_us["fat_occ"] - law_us["fat"]
     print(
         f"  FAT-OCC's extra: {extra:.2f} us per step, {extra / M:.3f} us per shepherd; "
         f"load average {os.getloadavg()[0]:.2f}"
