@@ -1,8 +1,10 @@
 """Two checkouts' kernels in one run: CPU us per step of ``simulate_fast`` over whole
 trials (bottom_left, seed 0, N = 50), every algorithm, M = 1 and 10, and whether both
 give the same steps and path length; with ``--large`` also ``proposed`` at M = 10 and
-N = 200, 1,000 and 2,000 (issue 16's flocks). The checkouts alternate round by round,
-each in a fresh process with its own code on the path; the best of the rounds is kept.
+N = 200, 1,000 and 2,000 (issue 16's flocks). The checkouts alternate, each in a fresh
+process with its own code on the path, the one that goes first swapped each round (two
+copies of the same code printed up to 1.056x when the second always went second); the
+best of the rounds is kept.
 
     python benchmarks/kernel_compare.py BEFORE_DIR AFTER_DIR [ROUNDS] [--large]
 
@@ -74,8 +76,8 @@ def main() -> None:
     rounds = int(args[2]) if len(args) == 3 else 3
     print(f"load average at start: {os.getloadavg()[0]:.1f}; {speed_line()}")
     best = {before: {}, after: {}}
-    for _ in range(rounds):
-        for code_dir in (before, after):
+    for r in range(rounds):  # the order swapped each round: neither always runs second
+        for code_dir in (before, after) if r % 2 == 0 else (after, before):
             for case, value in timings(code_dir, large).items():
                 kept = best[code_dir].get(case)
                 best[code_dir][case] = value if kept is None or value[0] < kept[0] else kept
