@@ -563,7 +563,8 @@ def occlusion_visible(sheep, qx, qy, distance, n_seen, theta, work, k):
         unit_y[m] = (sheep[j, 1] - qy) * inverse
     low, high = math.cos(theta) - _GAP_GUARD, math.cos(theta) + _GAP_GUARD
     by_cosine = theta < math.pi
-    n_kept = 0  # the kept: kept_list[:n_kept], their unit offsets in unit_x/y[:n_kept]
+    n_kept = np.int64(0)  # not 0 (see _keep_distance's n_seen): kept_list[:n_kept] are kept,
+    # their unit offsets in unit_x/y[:n_kept]
     for m in range(n_seen):
         if n_kept == BINNED_FROM and by_cosine:
             n_bins = bin_count(theta, low)
@@ -626,7 +627,7 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
     N = sheep.shape[0]
     r_shepherd, r_floor = model[R_SHEPHERD], model[R_FLOOR]
     if occluded:
-        n_seen = 0
+        n_seen = np.int64(0)  # not 0: numba passed that on as Literal[int](0), a second copy
         for j in range(N):  # |N'_k(t)|
             n_seen += 0.0 < distance[j] < r_shepherd
         occlusion_visible(sheep, qx, qy, distance, n_seen, model[THETA], work, k)

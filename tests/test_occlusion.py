@@ -11,6 +11,9 @@ FAT-OCC exception, see tests/test_large_flocks.py).
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -135,3 +138,38 @@ def test_sort_with_a_keys_buffer_is_numpy_stable_argsort():
         _sort_by_distance(order, distance, keys, *np.empty((2, n), np.int64))
         key = np.where(np.isnan(distance), np.inf, distance)
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
+
+
+# FAT-OCC's shepherd law compiled afresh; which compiled copies of the occlusion code it made.
+LAW_PROBE = """
+import numpy as np
+from shepherding import Params, initial_state
+from shepherding import kernel
+from shepherding.kernel_bearing import visible_by_bins
+params = Params(N=60)
+sheep, shepherds = initial_state("bottom_left", 3, 0, params)
+distances = np.empty((3, 60))
+kernel.sheep_shepherd_distances(sheep, shepherds, distances)
+present, move = np.ones(3, np.bool_), np.empty((3, 2))
+kernel.shepherd_moves(
+    np.array(kernel.rule_codes("fat_occ")), sheep, shepherds, present, present,
+    np.empty((0, 0, 2)), kernel.pack_model(params), move, kernel.shepherd_work(60, 3),
+    kernel.view_work(60, 3), distances,
+)
+for compiled in (kernel.occlusion_visible, visible_by_bins):
+    signatures = compiled.signatures
+    print(compiled.py_func.__name__, len(signatures), "Literal" in str(signatures))
+"""
+
+
+def test_the_law_compiles_one_copy_of_the_occlusion_code_not_one_for_a_literal_count(tmp_path):
+    """numba typed a count started at 0 as Literal[int](0) where it was passed on, and
+    compiled a second copy of the function called with it: 3 s of the cold compile went
+    to second copies of occlusion_visible and visible_by_bins."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    done = subprocess.run(
+        [sys.executable, "-c", LAW_PROBE], env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    copies = [line.split() for line in done.stdout.strip().splitlines()]
+    assert copies == [["occlusion_visible", "1", "False"], ["visible_by_bins", "1", "False"]]
