@@ -149,10 +149,11 @@ def large_flock_rows() -> list[dict]:
     return rows
 
 
-def cold_compile_seconds() -> tuple[float, float]:
+def cold_compile_seconds(code_dir: str | None = None) -> tuple[float, float]:
     """(wall, CPU) seconds for a fresh process with an empty numba cache to import the
-    package and run one tiny trial of every algorithm, plain and with faults and noise
-    (on a busy machine the CPU seconds are what a quiet one would take)."""
+    package (the one in ``code_dir`` if given) and run one tiny trial of every algorithm,
+    plain and with faults and noise (on a busy machine the CPU seconds are what a quiet
+    one would take)."""
     script = (
         "from shepherding import ALGORITHMS, Params, simulate\n"
         "for a in ALGORITHMS:\n"
@@ -162,8 +163,10 @@ def cold_compile_seconds() -> tuple[float, float]:
     )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        if code_dir is not None:
+            env["PYTHONPATH"] = code_dir
         start, cpu = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
-        subprocess.run([sys.executable, "-c", script], check=True, env=env)
+        subprocess.run([sys.executable, "-c", script], check=True, env=env, cwd=code_dir)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         used = (after.ru_utime - cpu.ru_utime) + (after.ru_stime - cpu.ru_stime)
         return time.perf_counter() - start, used
