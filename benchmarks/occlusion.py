@@ -26,13 +26,11 @@ import shepherding.kernel as kernel
 from shepherding import Params, initial_state, kernel_cache
 
 kernel_cache.install(__file__)  # its replays inline kernel code: stamped with the kernel
-# compiled as the kernel is (no reference counting, which would add its cost back)
-replay_jit = kernel_cache.kernel_jit
 
 REPEATS, ROUNDS = 3, 5
 
 
-@replay_jit
+@kernel_cache.kernel_jit  # as the kernel is: reference counting would add its cost back
 def _replay(part, path, shepherd_path, theta, r_shepherd, work, repeats):
     """part 0: distances and |N'_k|; 1: and the sort; 2: and occlusion_visible."""
     distance, kept = work[2], work[6]
@@ -54,7 +52,7 @@ def _replay(part, path, shepherd_path, theta, r_shepherd, work, repeats):
     return total
 
 
-@replay_jit
+@kernel_cache.kernel_jit
 def _replay_law(rule, path, shepherd_path, model, work, distances, views, law, repeats):
     move, present, noise = law
     for _ in range(repeats):
@@ -111,8 +109,7 @@ def main(N: int = 50, M: int = 10) -> None:
         views = kernel.view_work(1, M)
         law = (np.empty((M, 2)), np.ones(M, np.bool_), np.empty((0, 0, 2)))
         run = partial(_replay_law, rule, path, shepherd_path, model, work, distances, views, law)
-        law_us[algorithm] = _best_us(run, steps)
-        us = law_us[algorithm]
+        law_us[algorithm] = us = _best_us(run, steps)
         print(f"  shepherd_moves {algorithm:8s} {us:6.2f} us per step (with the table)")
     extra = law_us["fat_occ"] - law_us["fat"]
     print(

@@ -152,7 +152,7 @@ distances = np.empty((3, 60))
 kernel.sheep_shepherd_distances(sheep, shepherds, distances)
 present, move = np.ones(3, np.bool_), np.empty((3, 2))
 kernel.shepherd_moves(
-    np.array(kernel.rule_codes("fat_occ")), sheep, shepherds, present, present,
+    kernel.rule_codes("fat_occ"), sheep, shepherds, present, present,
     np.empty((0, 0, 2)), kernel.pack_model(params), move, kernel.shepherd_work(60, 3),
     kernel.view_work(60, 3), distances,
 )
