@@ -6,7 +6,6 @@ before any trial runs: :func:`preflight` checks every value a multirun will take
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import os
@@ -21,6 +20,7 @@ from pipeline.trial_rows import TrialSpec
 from shepherding import Params
 from shepherding.algorithms import plugin
 from shepherding.choices import check_fault_count, check_trial
+from shepherding.params import FIELD_NAMES
 from shepherding.placement import PLACEMENTS
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -41,7 +41,6 @@ PARAM_GROUPS = ("sheep", "shepherd", "world")
 # The Params fields set in the algo group (config.yaml gives the two FAT options' defaults).
 ALGO_PARAMS = ("alpha", "target_offset", "target_scope")
 TOP_LEVEL = ("M", "n_seeds", "seed_offset", "results_dir", "force", "confirm")
-PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
 # The robustness settings (config key -> Params field) and the sweep switch beside them.
 ROBUSTNESS = {
     "faults.count": "fault_count",
@@ -357,7 +356,7 @@ def _check_choice(group: str, value) -> None:
 
 def _check_param_name(group: str, name: str) -> None:
     allowed = _group_keys(group)
-    if name not in allowed or name not in PARAM_NAMES:
+    if name not in allowed or name not in FIELD_NAMES:
         raise ValueError(
             f"{group}.{name} is not a model parameter: {group} has {', '.join(allowed)}"
         )

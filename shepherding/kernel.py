@@ -296,8 +296,7 @@ def shepherd_work(N, M=1):
     (bearing_bins()), then every shepherd's own sheep by distance [M, N], kept from step
     to step so that each step's sort starts nearly sorted."""
     by_distance = np.empty((M, N), np.int64)
-    for k in range(M):
-        by_distance[k] = np.arange(N)
+    by_distance[:] = np.arange(N)
     return (
         np.empty(N),
         np.empty(N, np.int64),
@@ -1147,7 +1146,7 @@ def simulate_fast(
     sheep, shepherds = _state(sheep, "sheep"), _state(shepherds, "shepherds")
     N, M = len(sheep), len(shepherds)
     failed = np.array(failed if params.faulty else (), dtype=np.int64)
-    if np.any((failed < 0) | (failed >= M)):
+    if len(failed) and (failed.min() < 0 or failed.max() >= M):
         raise ValueError(f"failed={failed.tolist()} is not allowed: shepherds are 0..{M - 1}")
     faults = (failed, params.fault_step, params.fault_mode == "remove")
     rows = params.max_steps + 1 if record else 1

@@ -164,7 +164,7 @@ class Params:
 
     def as_dict(self) -> dict:
         """Field name -> value, with ``goal`` as a tuple."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return {name: getattr(self, name) for name in FIELD_NAMES}
 
     def identity(self) -> dict:
         """:meth:`as_dict` without the extension fields at their defaults: what names a
@@ -185,6 +185,8 @@ class Params:
         """Whether the shepherds' observations carry noise."""
         return self.noise_sigma > 0
 
+
+FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Params))  # in the class's order
 
 # The extension fields (every one not in KEYED_FIELDS) at their defaults, the values at
 # which they change nothing (the paper's model): a trial's identity leaves them out at

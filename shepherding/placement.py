@@ -11,6 +11,7 @@ pattern is its function, one row and its ``conf/pattern/<name>.yaml``.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -135,5 +136,14 @@ def initial_state(pattern: str, M: int, seed: int, params: Params) -> tuple[np.n
     from shepherding.choices import check_trial  # choices reads this module's table
 
     check_trial(pattern=pattern, M=M, seed=seed)
-    sheep = uniform_disc(stream(seed, SHEEP_STREAM), params.N, params.sheep_radius)
+    sheep = _flock(seed, params.N, params.sheep_radius).copy()
     return sheep, place_shepherds(pattern, M, stream(seed, SHEPHERD_STREAM), params)
+
+
+@functools.lru_cache(maxsize=1024)
+def _flock(seed: int, N: int, sheep_radius: float) -> np.ndarray:
+    """The flock at t = 0, which depends on these alone (read-only: callers copy it). A
+    sweep's worker meets each seed's flock again in every job; drawing it took 25 us."""
+    sheep = uniform_disc(stream(seed, SHEEP_STREAM), N, sheep_radius)
+    sheep.flags.writeable = False
+    return sheep

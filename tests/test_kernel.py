@@ -330,3 +330,12 @@ def test_fresh_process_is_bit_identical():
     child = subprocess.run([sys.executable, "-c", _FINGERPRINT], capture_output=True, text=True)
     assert child.returncode == 0, child.stderr
     assert child.stdout == _fingerprint_here()
+
+
+@pytest.mark.parametrize("failed", [(2,), (-1,), (0, 5)])
+def test_simulate_fast_refuses_a_failing_shepherd_it_does_not_have(failed):
+    params = Params(fault_count=1, max_steps=3)
+    sheep, shepherds = initial_state("bottom_left", 2, 0, params)
+    with pytest.raises(ValueError, match=r"is not allowed: shepherds are 0\.\.1"):
+        simulate_fast("fat", sheep, shepherds, params, failed=failed)
+    simulate_fast("fat", sheep, shepherds, params, failed=(1,))  # in range: runs

@@ -146,6 +146,31 @@ def test_flock_and_shepherds_use_different_streams():
     assert not np.allclose(sheep, shepherds)
 
 
+@pytest.mark.parametrize("seed", [0, 7, 2**40 + 3])
+@pytest.mark.parametrize("slot", [0, 1, 2, 3])
+def test_a_stream_is_numpys_default_rng_of_its_seed_sequence(seed, slot):
+    """The kept seed words give the generator default_rng gives, on a first and a repeated
+    call, and each call starts the stream afresh."""
+    from shepherding.streams import stream
+
+    expected = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(slot,)))
+    wanted = expected.random(64)
+    first, again = stream(seed, slot), stream(seed, slot)
+    assert first.random(64).tobytes() == wanted.tobytes()
+    assert again.random(64).tobytes() == wanted.tobytes()
+
+
+def test_the_kept_flock_cannot_be_changed_through_a_trial():
+    """initial_state hands out a copy of the flock it keeps for (seed, N, sheep_radius):
+    moving the sheep it returned leaves the next trial's flock as it was."""
+    sheep, _ = initial_state("bottom_left", 2, 5, P)
+    drawn = sheep.copy()
+    sheep += 1000.0
+    again, _ = initial_state("top_right", 3, 5, P)
+    assert again.tobytes() == drawn.tobytes() and again.flags.writeable
+    assert initial_state("bottom_left", 2, 5, P.replace(sheep_radius=40))[0].max() <= 40
+
+
 # --- determinism ---------------------------------------------------------------------------
 
 DUMP = """
