@@ -21,6 +21,7 @@ if __name__ == "__main__":  # before the imports below: a second of Hydra, panda
 import copy
 import datetime
 import functools
+import gc
 import itertools
 import os
 import subprocess
@@ -465,6 +466,10 @@ def main() -> None:
             executors.shutdown()
     if _jobs_run:
         print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    # Everything is written and every worker gone: the interpreter's last collection at
+    # exit, over Hydra's, pandas' and pyarrow's objects, took 0.2-0.3 s of a sweep's wall
+    # time with both cores idle. Frozen objects are left for the exit to drop unvisited.
+    gc.freeze()
 
 
 if __name__ == "__main__":
