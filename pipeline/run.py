@@ -337,6 +337,29 @@ def _compose_each_job_once() -> None:
     _ComposedAhead.install()
 
 
+MULTIRUN_FLAGS = ("-m", "--multirun")
+
+
+def _no_composition_for_the_mode() -> None:
+    """Hydra composes the whole primary config once (0.16-0.20 s) only to read
+    ``hydra.mode`` from it, before composing it again for the run. With -m on the command
+    line the run is a multirun whatever the config says, and no file of conf/ sets the
+    mode, so the answer is left to Hydra's default (None: it adds hydra.mode=MULTIRUN to
+    the overrides, as it does for a config without a mode). Without -m Hydra asks as
+    before: a preset may set the mode."""
+    from hydra._internal.hydra import Hydra
+
+    get_mode = getattr(Hydra.get_mode, "__wrapped__", Hydra.get_mode)
+
+    @functools.wraps(get_mode)
+    def mode_of_the_command_line(self, config_name, overrides):
+        if any(arg in MULTIRUN_FLAGS for arg in sys.argv[1:]):
+            return None
+        return get_mode(self, config_name, overrides)
+
+    Hydra.get_mode = mode_of_the_command_line
+
+
 class _ComposedAhead:
     """Each job's config composed while the job before it runs its trials. Hydra's
     BasicLauncher composes a job's config (~0.1 s of Hydra's defaults tree and merges)
@@ -451,6 +474,7 @@ def main() -> None:
                 executors.start_local_workers(n_jobs)
             _compose_each_job_once()
             _parse_each_config_file_once()
+            _no_composition_for_the_mode()
             _hydra_job()
             for line in compact.compact_deferred().lines():  # the folders the jobs left loose
                 print(line, file=sys.stderr)

@@ -205,6 +205,7 @@ def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, mon
             overrides = OmegaConf.to_container(OmegaConf.load(records / "overrides.yaml"))
             composed = OmegaConf.to_yaml(compose("config", overrides=overrides))
             assert (records / "config.yaml").read_text() == composed
+            assert OmegaConf.load(records / "hydra.yaml").hydra.mode == "MULTIRUN"
             seen.append([o for o in overrides if o.startswith(("algo=", "M="))])
     assert seen == [
         ["algo=fat", "M=1"],
@@ -274,6 +275,19 @@ def test_a_trial_two_jobs_share_runs_once_though_the_second_is_sent_ahead(tmp_pa
     assert ran_counts(proc.stdout) == [6, 0]
     assert "6 trials, 0 ran, 6 already stored" in proc.stdout.splitlines()[-1]
     assert len(table(tmp_path)) == 6
+
+
+def test_no_config_file_sets_hydras_mode():
+    """pipeline.run leaves a -m run's mode to Hydra's default instead of composing the
+    primary config to read it: true only while no file of conf/ sets hydra.mode."""
+    from omegaconf import OmegaConf
+
+    from pipeline.config import CONF_DIR
+
+    files = sorted(CONF_DIR.rglob("*.yaml"))
+    assert len(files) > 20
+    for path in files:
+        assert OmegaConf.select(OmegaConf.load(path), "hydra.mode") is None, path
 
 
 def test_workers_start_with_hydra_only_for_a_local_sweep_into_an_empty_store(tmp_path):
