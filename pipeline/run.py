@@ -337,6 +337,34 @@ def _compose_each_job_once() -> None:
     _ComposedAhead.install()
 
 
+def _merge_each_defaults_list_once() -> None:
+    """Hydra merges the config files of a job's defaults list afresh for every job
+    (~60 ms of OmegaConf merges), though the jobs of a sweep that differ only in values
+    (M=1,3,5,10) have the same list: 4 lists for the 16 jobs of the main sweep. Each
+    list's merge is kept, before any value override is applied, and every job gets a
+    deep copy of it (~13 ms), on which Hydra goes on as before (its value overrides, its
+    records). The key is everything the merge reads: each entry's file, package and
+    whether it is primary, and the repository's sources. Patched once, however often
+    :func:`main` runs in one process."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    merge = ConfigLoaderImpl._compose_config_from_defaults_list
+    merge = getattr(merge, "__wrapped__", merge)
+    merged: dict = {}
+
+    @functools.wraps(merge)
+    def merged_once(self, defaults, repo):
+        key = (
+            tuple((d.config_path, d.package, d.primary, d.is_self, d.parent) for d in defaults),
+            tuple((source.path, source.scheme()) for source in repo.get_sources()),
+        )
+        if key not in merged:
+            merged[key] = merge(self, defaults, repo)
+        return copy.deepcopy(merged[key])
+
+    ConfigLoaderImpl._compose_config_from_defaults_list = merged_once
+
+
 MULTIRUN_FLAGS = ("-m", "--multirun")
 
 
@@ -475,6 +503,7 @@ def main() -> None:
             _compose_each_job_once()
             _parse_each_config_file_once()
             _no_composition_for_the_mode()
+            _merge_each_defaults_list_once()
             _hydra_job()
             for line in compact.compact_deferred().lines():  # the folders the jobs left loose
                 print(line, file=sys.stderr)

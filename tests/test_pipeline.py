@@ -187,8 +187,11 @@ def test_only_below_m_skips_jobs_with_a_note(tmp_path):
 
 def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, monkeypatch):
     """Each job's config is composed in a background thread while the job before it runs
-    (pipeline.run._ComposedAhead): the config every job recorded must be the one Hydra
-    composes for that job's own overrides, in the order Hydra numbers the jobs."""
+    (pipeline.run._ComposedAhead), from a copy of the merge of its defaults list kept for
+    the jobs that share that list (pipeline.run._merge_each_defaults_list_once): the
+    config every job recorded, and its choices and overrides in Hydra's records, must be
+    the ones Hydra composes for that job's own overrides, in the order Hydra numbers
+    the jobs."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -205,7 +208,11 @@ def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, mon
             overrides = OmegaConf.to_container(OmegaConf.load(records / "overrides.yaml"))
             composed = OmegaConf.to_yaml(compose("config", overrides=overrides))
             assert (records / "config.yaml").read_text() == composed
-            assert OmegaConf.load(records / "hydra.yaml").hydra.mode == "MULTIRUN"
+            recorded = OmegaConf.load(records / "hydra.yaml").hydra
+            assert recorded.mode == "MULTIRUN"
+            hydra = compose("config", overrides=overrides, return_hydra_config=True).hydra
+            for key in ("runtime.choices", "overrides.task", "job.override_dirname"):
+                assert OmegaConf.select(recorded, key) == OmegaConf.select(hydra, key), key
             seen.append([o for o in overrides if o.startswith(("algo=", "M="))])
     assert seen == [
         ["algo=fat", "M=1"],
