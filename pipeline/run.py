@@ -365,6 +365,50 @@ def _merge_each_defaults_list_once() -> None:
     ConfigLoaderImpl._compose_config_from_defaults_list = merged_once
 
 
+def _build_each_defaults_list_once() -> None:
+    """Hydra builds a job's defaults list (the tree of config groups chosen, ~60 ms)
+    afresh for every job, though it depends only on the job's config-group overrides
+    (algo=fat, +experiment=...), not on its values (M=3). Each list is kept per set of
+    group overrides; a job sharing them gets the kept list and tree with its own value
+    overrides (Hydra's Overrides of the job's overrides, which sorts them into groups
+    and values as before) and the kept list's choices. Patched once, however often
+    :func:`main` runs in one process."""
+    from hydra._internal import config_loader_impl
+    from hydra._internal.defaults_list import DefaultsList, Overrides
+
+    build = getattr(
+        config_loader_impl.create_defaults_list,
+        "__wrapped__",
+        config_loader_impl.create_defaults_list,
+    )
+    built: dict = {}
+
+    @functools.wraps(build)
+    def built_once(repo, config_name, overrides_list, prepend_hydra, skip_missing):
+        overrides = Overrides(repo=repo, overrides_list=overrides_list)
+        values = {id(o) for o in overrides.config_overrides}
+        key = (
+            config_name,
+            prepend_hydra,
+            skip_missing,
+            tuple(o.input_line for o in overrides_list if id(o) not in values),
+            tuple((source.path, source.scheme()) for source in repo.get_sources()),
+        )
+        if key not in built:
+            built[key] = build(repo, config_name, overrides_list, prepend_hydra, skip_missing)
+        kept = built[key]
+        overrides.known_choices = dict(kept.overrides.known_choices)
+        overrides.known_choices_per_group = dict(kept.overrides.known_choices_per_group)
+        return DefaultsList(
+            defaults=kept.defaults,
+            config_overrides=overrides.config_overrides,
+            defaults_tree=kept.defaults_tree,
+            overrides=overrides,
+        )
+
+    config_loader_impl.create_defaults_list = built_once
+
+
 MULTIRUN_FLAGS = ("-m", "--multirun")
 
 
@@ -504,6 +548,7 @@ def main() -> None:
             _parse_each_config_file_once()
             _no_composition_for_the_mode()
             _merge_each_defaults_list_once()
+            _build_each_defaults_list_once()
             _hydra_job()
             for line in compact.compact_deferred().lines():  # the folders the jobs left loose
                 print(line, file=sys.stderr)
