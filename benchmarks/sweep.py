@@ -38,9 +38,11 @@ SWEEP = ["-m", "algo=proposed,fat,fat_occ,ots", "M=1,3,5,10"]
 WORKERS = 2
 
 
-def run(results: Path, *args: str, code: Path | None = None) -> float:
-    """Seconds of one ``python -m pipeline.run`` (with the code in ``code`` if given)."""
-    env = {**os.environ, "PYTHONPATH": str(code)} if code else None
+def run(results: Path, *args: str, code: Path | None = None, env: dict | None = None) -> float:
+    """Seconds of one ``python -m pipeline.run`` (with the code in ``code`` if given, and
+    ``env`` added to the environment)."""
+    if code or env:
+        env = {**os.environ, **({"PYTHONPATH": str(code)} if code else {}), **(env or {})}
     start = time.perf_counter()
     subprocess.run(
         [sys.executable, "-m", "pipeline.run", *args, f"results_dir={results}"],

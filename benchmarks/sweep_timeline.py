@@ -17,14 +17,12 @@ from __future__ import annotations
 import argparse
 import itertools
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from machine_speed import speed_line
-from sweep import SWEEP, WORKERS
+from sweep import SWEEP, WORKERS, run
 
 STAMPS = """
 import atexit, functools, os, time
@@ -55,24 +53,13 @@ def timeline(seeds: int, tmp: Path) -> None:
     stamps.mkdir()
     site.mkdir(exist_ok=True)
     (site / "sitecustomize.py").write_text(STAMPS)
-    code = Path(__file__).resolve().parent.parent
     env = {
-        **os.environ,
         "PYTHONPATH": os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")])),
         "SWEEP_TIMELINE_DIR": str(stamps),
         "SWEEP_TIMELINE_PARENT": str(os.getpid()),
     }
-    command = [sys.executable, "-m", "pipeline.run", *SWEEP, f"n_seeds={seeds}"]
     launched = time.time()
-    subprocess.run(
-        [*command, f"results_dir={tmp / 'results'}"],
-        check=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env=env,
-        cwd=code,
-    )
-    elapsed = time.time() - launched
+    elapsed = run(tmp / "results", *SWEEP, f"n_seeds={seeds}", env=env)
     exit_at = float((stamps / "exit.txt").read_text()) - launched
     workers = sorted(stamps.glob("batches-*.txt"))
     before = between = after = 0.0
@@ -101,16 +88,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=1)
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores); {speed_line()}")
-    code = Path(__file__).resolve().parent.parent
     with tempfile.TemporaryDirectory() as tmp:
-        warm = [sys.executable, "-m", "pipeline.run", "algo=fat_occ", "M=2", "n_seeds=1"]
-        subprocess.run(
-            [*warm, f"results_dir={Path(tmp) / 'warmup'}"],
-            check=True,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            cwd=code,
-        )
+        run(Path(tmp) / "warmup", "algo=fat_occ", "M=2", "n_seeds=1")  # numba's cache warm
         for r in range(args.rounds):
             print(f"cold sweep {r + 1} of {args.rounds}, {args.seeds} seeds:")
             (Path(tmp) / f"round-{r}").mkdir()
