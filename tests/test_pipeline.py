@@ -187,11 +187,10 @@ def test_only_below_m_skips_jobs_with_a_note(tmp_path):
 
 def test_each_job_runs_the_config_hydra_composes_for_its_overrides(tmp_path, monkeypatch):
     """Each job's config is composed in a background thread while the job before it runs
-    (pipeline.run._ComposedAhead), from a copy of the merge of its defaults list kept for
-    the jobs that share that list (pipeline.run._merge_each_defaults_list_once): the
-    config every job recorded, and its choices and overrides in Hydra's records, must be
-    the ones Hydra composes for that job's own overrides, in the order Hydra numbers
-    the jobs."""
+    (pipeline.run._ComposedAhead), from the defaults list and merge kept for the jobs that
+    share them (pipeline.composing): the config every job recorded, and its choices and
+    overrides in Hydra's records, must be the ones Hydra composes for that job's own
+    overrides, in the order Hydra numbers the jobs."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -285,8 +284,8 @@ def test_a_trial_two_jobs_share_runs_once_though_the_second_is_sent_ahead(tmp_pa
 
 
 def test_no_config_file_sets_hydras_mode():
-    """pipeline.run leaves a -m run's mode to Hydra's default instead of composing the
-    primary config to read it: true only while no file of conf/ sets hydra.mode."""
+    """pipeline.composing leaves a -m run's mode to Hydra's default instead of composing
+    the primary config to read it: true only while no file of conf/ sets hydra.mode."""
     from omegaconf import OmegaConf
 
     from pipeline.config import CONF_DIR
