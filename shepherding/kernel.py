@@ -304,7 +304,7 @@ def shepherd_work(N, M=1):
         np.empty(N),
         np.empty(N),
         np.empty(N, np.int64),
-        np.empty(N, np.bool_),
+        np.zeros(N, np.bool_),  # read by every rule's v_k2, so never left unset
         bearing_bins(),
         by_distance,
     )
@@ -631,11 +631,13 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
             n_seen += 0.0 < distance[j] < r_shepherd
         occlusion_visible(sheep, qx, qy, distance, n_seen, model[THETA], work, k)
     flat, n = _flat(sheep), 0
+    everyone = not occluded
     for j in range(N):  # every sheep's term, without a branch: the quotients vectorise
         d = distance[j]
-        member = 0.0 < d < r_shepherd  # N'_k(t)
-        if occluded:
-            member = member and kept[j]
+        # N'_k(t) (FAT-OCC: and kept, stale outside N'_k). kept[j] is read in every
+        # case: read only after a test of occluded, or only for d < r' (`and`), it kept
+        # the loop from vectorising, at twice its cost (issue 16, session 14)
+        member = (0.0 < d < r_shepherd) & (kept[j] | everyone)
         scale = _psi_scale(d, r_floor)
         px, py = (flat[2 * j] - qx) / scale, (flat[2 * j + 1] - qy) / scale
         unit_x[j] = px if member else 0.0
