@@ -292,7 +292,8 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
 def shepherd_work(N, M=1):
     """Scratch for the shepherd functions of M shepherds: [N] each (to_goal, seen (for
     callers listing N'_k; FAT-OCC's sort uses it as scratch), distance, and for FAT-OCC
-    unit offsets x, unit offsets y, kept list, kept flags), FAT-OCC's bearing bins
+    unit offsets x (first the target's scores), unit offsets y (with unit offsets x,
+    every rule's psi terms of v_k2), kept list, kept flags), FAT-OCC's bearing bins
     (bearing_bins()), then every shepherd's own sheep by distance [M, N], kept from step
     to step so that each step's sort starts nearly sorted."""
     by_distance = np.empty((M, N), np.int64)
@@ -363,9 +364,9 @@ def _prepare(rule, sheep, model, to_goal):
 
 
 @kernel_jit(inline="always")
-def _target(rule, sheep, qx, qy, point, model, to_goal, distance):
+def _target(rule, sheep, qx, qy, point, model, work, distance):
     """xi_k of the shepherd at (qx, qy): (x, y, has_target), given :func:`_prepare`'s
-    point and to_goal for this view of the sheep, and distance[j] = |p_j - q_k|.
+    point and to_goal (work[0]) for this view of the sheep, and distance[j] = |p_j - q_k|.
 
     proposed / fat / fat_occ: argmax over N'_k(t) of |p_j - x_g| - alpha |p_j - q_k|,
     Eq. (3), with alpha = 0 for FAT; lowest index on ties; no target if N'_k is empty.
@@ -378,14 +379,16 @@ def _target(rule, sheep, qx, qy, point, model, to_goal, distance):
     alpha = model[ALPHA] if rule[WEIGHTED] else 0.0
     farthest = not rule[WEIGHTED]  # FAT, FAT-OCC: they read target_scope and target_offset
     everyone = farthest and model[TARGET_SCOPE] == ALL_SHEEP
-    r_shepherd = model[R_SHEPHERD]
-    best, best_score = -1, -math.inf
-    for j in range(sheep.shape[0]):
+    r_shepherd, to_goal = model[R_SHEPHERD], work[0]
+    score = work[3]  # FAT-OCC's unit offsets, free till v_k2
+    for j in range(sheep.shape[0]):  # no branch: a loop that vectorises
         d = distance[j]
-        if everyone or 0.0 < d < r_shepherd:  # N'_k(t), or every sheep
-            score = to_goal[j] - alpha * d
-            if score > best_score:
-                best, best_score = j, score
+        member = everyone | ((0.0 < d) & (d < r_shepherd))  # N'_k(t), or every sheep
+        score[j] = to_goal[j] - alpha * d if member else -math.inf  # -inf is never chosen
+    best, best_score = -1, -math.inf
+    for j in range(sheep.shape[0]):  # the first maximum (branching on the few new ones)
+        if score[j] > best_score:
+            best, best_score = j, score[j]
     chosen = max(best, 0)
     tx, ty = sheep[chosen, 0], sheep[chosen, 1]
     offset = model[TARGET_OFFSET] if farthest else 0.0
@@ -691,7 +694,7 @@ def _shepherd_move(rule, sheep, shepherds, k, present, point, model, work, dista
     shepherds) in which it stands at shepherds[k], given :func:`_prepare`'s point and
     distance[j] = |p_j - q_k| [N] of this view."""
     qx, qy = shepherds[k, 0], shepherds[k, 1]
-    tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work[0], distance)
+    tx, ty, has_target = _target(rule, sheep, qx, qy, point, model, work, distance)
     v1x, v1y = 0.0, 0.0
     if has_target:
         v1x, v1y = _phi(tx - qx, ty - qy)
