@@ -4,8 +4,9 @@ Sheep see each other only within r (Section 2), so at large N most pairs are too
 apart to matter. The grid buckets the sheep into square cells of side at least r, so
 every sheep within r of sheep i lies in the 3 x 3 block of cells around i's cell. Each
 cell gets the list of the sheep in its block, written in increasing index (the sheep
-are visited in index order, no sorting), and :func:`build_grid` notes where each sheep
-sits in its own cell's list. The candidates j > i for sheep i are then the rest of that
+are visited in index order, no sorting), each entered as its place in cell order (the
+row its sums build up in), and :func:`build_grid` notes where each sheep sits in its
+own cell's list. The candidates j > i for sheep i are then the rest of that
 list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
 adds every neighbour term in the reference's order, increasing partner index, and
 stays bit-equal to it. Below GRID_MIN_N sheep every j > i is a candidate.
@@ -101,9 +102,9 @@ def _near_terms8(typingctx, near_x, near_y, near_d, records, m, r_floor):
 
 
 @intrinsic
-def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, r, q, heads):
+def _accumulate_near(typingctx, acc, records, near, near_d, first, stop, r, q, heads):
     """Sheep i's near pairs into the sums, in slot order (increasing j): for each slot m
-    in first .. stop - 1 with 0 < near_d[m] < r (N_i(t)) and j = place[near[m]], i's row
+    in first .. stop - 1 with 0 < near_d[m] < r (N_i(t)) and j = near[m] (j's place), i's row
     (at 8 q) gets (sep x, sep y, coh x, coh y) += records[4 m : 4 m + 4] (psi, phi) and (ali x,
     ali y, count, spare) += j's heading row (h_x, h_y, 1, 0) at heads + 4 j, and j's row
     the opposite: -= the same records, += i's heading row. i's two 4-lane sums stay in
@@ -115,8 +116,8 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, 
             return context.make_array(signature.args[k])(context, builder, args[k]).data
 
         i64, quad = ir.IntType(64), ir.VectorType(ir.DoubleType(), 4)
-        sums, terms, partners, places, distance = (data(k) for k in range(5))
-        first, stop, r, q, heads = args[5:]
+        sums, terms, partners, distance = (data(k) for k in range(4))
+        first, stop, r, q, heads = args[4:]
 
         def quad_at(base, index, scale):  # a pointer to the 4 doubles at base + scale index
             at = builder.gep(base, [builder.mul(index, i64(scale))])
@@ -135,7 +136,7 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, 
             )
             with builder.if_then(near, likely=True):
                 term = builder.load(quad_at(terms, m, 4), align=8)
-                j = builder.load(builder.gep(places, [builder.load(builder.gep(partners, [m]))]))
+                j = builder.load(builder.gep(partners, [m]))
                 heading = builder.load(quad_at(heading_rows, j, 4), align=8)
                 builder.store(builder.fadd(builder.load(total[0]), term), total[0])
                 builder.store(builder.fadd(builder.load(total[1]), heading), total[1])
@@ -148,7 +149,7 @@ def _accumulate_near(typingctx, acc, records, near, place, near_d, first, stop, 
             builder.store(builder.load(value), at, align=8)
         return context.get_dummy_value()
 
-    arguments = (acc, records, near, place, near_d, first, stop, r, q, heads)
+    arguments = (acc, records, near, near_d, first, stop, r, q, heads)
     return types.void(*arguments), codegen
 
 
@@ -157,7 +158,8 @@ def _gather_near8(
     typingctx, list_x, list_y, lists, m, stop, xi, yi, reach2, near, near_x, near_y, near_d, n
 ):
     """Of the candidates in slots m .. min(m + 8, stop) - 1 of the grid's lists, those with
-    |p_j - p_i|^2 < reach2 appended at n to near (index) and near_x, near_y, near_d
+    |p_j - p_i|^2 < reach2 appended at n to near (the list's entry: j's place in cell
+    order) and near_x, near_y, near_d
     (offset, squared distance) in slot order; returns the new count. One 8-lane pass
     (the same IEEE subtractions, products and sum per lane as the scalar form), then the
     same slots written by what the CPU does best: with AVX-512 LLVM's compress-stores
@@ -293,10 +295,11 @@ def _left_packed(builder, gathered, within, n, data):
 def grid_work(N):
     """Scratch for :func:`neighbour_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
-    list and one past the last [cells + 1], the lists [9 N + 8], sheep per cell [cells],
+    list and one past the last [cells + 1], the lists (each listed sheep's place in
+    cell order) [9 N + 8], sheep per cell [cells],
     each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]; the
     lists and places start as the identity, the one list used below GRID_MIN_N), a run
-    of sheep's near partners (S = NEAR_BLOCK + N + 8: index [S]; offset x, y and squared
+    of sheep's near partners (S = NEAR_BLOCK + N + 8: place [S]; offset x, y and squared
     distance, then distance [3, S]; psi and phi of each, 4 slots a partner [4 S]; where
     each sheep's start [N + 1]) and the sums in cell order (a row of 8 a sheep, then a
     heading row of 4: [12 N])."""
@@ -324,7 +327,8 @@ def grid_work(N):
 def build_grid(sheep, r, grid):
     """Bucket sheep [N, 2] into cells of side >= r * CELL_MARGIN (one cell if a position
     is not finite or r <= 0: then every sheep is every sheep's candidate), number the
-    sheep in cell order and copy each listed sheep's position beside its index."""
+    sheep in cell order and list each sheep by that place, its position beside it (so
+    :func:`_accumulate_near` finds a partner's row without a lookup)."""
     cell_of, own_slot, start, lists, count, place, positions = grid[0]
     list_x, list_y = positions[0], positions[1]
     N = sheep.shape[0]
@@ -377,7 +381,7 @@ def build_grid(sheep, r, grid):
                 slot = count[c]
                 if c == cell_of[j]:
                     own_slot[j] = slot
-                lists[slot], list_x[slot], list_y[slot] = j, x, y
+                lists[slot], list_x[slot], list_y[slot] = place[j], x, y
                 count[c] = slot + 1
 
 
@@ -467,7 +471,7 @@ def neighbour_sums(sheep, heading, r, r_floor, reach2, sep, ali, coh, count, gri
                 _near_terms8(near_x, near_y, near_d, records, m, r_floor)
             for k in range(done, i + 1):
                 _accumulate_near(
-                    *(acc, records, near, place, near_d),
+                    *(acc, records, near, near_d),
                     *(starts[k], starts[k + 1], r, place[k], heads),
                 )
             listed, done = 0, i + 1

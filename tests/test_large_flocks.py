@@ -62,6 +62,17 @@ def _flock(kind: str, N: int, rng) -> np.ndarray:
     return centres[rng.integers(0, 8, N)] + _disc(rng, N, 6.0)
 
 
+def _listed_sheep(grid, sheep, i):
+    """The sheep (indices) the grid lists as sheep i's candidates j > i. The lists hold
+    each sheep's place in cell order, a permutation, with its position beside it."""
+    first, stop = later_partners(i, grid)
+    place, positions = grid[0][5], grid[0][6]
+    assert sorted(place.tolist()) == list(range(len(sheep)))
+    listed = np.argsort(place)[grid[0][3][first:stop]]
+    np.testing.assert_array_equal(positions[:, first:stop].T, sheep[listed])
+    return listed
+
+
 KINDS = ("spread", "packed", "scattered", "clumps")
 
 
@@ -72,11 +83,9 @@ def test_grid_lists_every_neighbour_in_increasing_index(kind, N):
     sheep = _flock(kind, N, rng)
     grid = grid_work(N)
     build_grid(sheep, PARAMS.r, grid)
-    lists = grid[0][3]
     distance = np.linalg.norm(sheep[None, :, :] - sheep[:, None, :], axis=-1)
     for i in range(N):
-        first, stop = later_partners(i, grid)
-        candidates = lists[first:stop]
+        candidates = _listed_sheep(grid, sheep, i)
         assert np.all(np.diff(candidates) > 0) and (len(candidates) == 0 or candidates[0] > i)
         near = np.flatnonzero(distance[i] < PARAMS.r * 1.001)
         assert set(near[near > i]) <= set(candidates.tolist()), i
@@ -93,8 +102,7 @@ def test_a_sheep_far_away_or_not_finite_hides_no_neighbour(far):
     with np.errstate(invalid="ignore", over="ignore"):
         distance = np.linalg.norm(sheep[None, :, :] - sheep[:, None, :], axis=-1)
     for i in range(300):
-        first, stop = later_partners(i, grid)
-        candidates = grid[0][3][first:stop]
+        candidates = _listed_sheep(grid, sheep, i)
         if not np.isfinite(far):
             np.testing.assert_array_equal(candidates, np.arange(i + 1, 300))
         near = np.flatnonzero(distance[i] < PARAMS.r)
