@@ -266,6 +266,11 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
         if not present[ell]:
             continue
         qx, qy, row = shepherds[ell, 0], shepherds[ell, 1], to_shepherds[ell]
+        close = 0
+        for i in range(N):  # a count without a branch (it vectorises): about half the
+            close += row[i] < r  # shepherds of a trial have no sheep within r
+        if close == 0:
+            continue
         for i in range(N):
             d = row[i]
             if 0.0 < d < r:  # M_i(t)
