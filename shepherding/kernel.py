@@ -267,8 +267,8 @@ def sheep_moves(sheep, shepherds, present, prev_move, model, move, work):
             continue
         qx, qy, row = shepherds[ell, 0], shepherds[ell, 1], to_shepherds[ell]
         close = 0
-        for i in range(N):  # a count without a branch (it vectorises): about half the
-            close += row[i] < r  # shepherds of a trial have no sheep within r
+        for i in range(N):  # a count without a branch (it vectorises): in a replayed
+            close += row[i] < r  # trial 0.48 (N = 50) and 0.53 (N = 200) of the rows had none
         if close == 0:
             continue
         for i in range(N):

@@ -6,10 +6,10 @@ every sheep within r of sheep i lies in the 3 x 3 block of cells around i's cell
 cell gets the list of the sheep in its block, written in increasing index (the sheep
 are visited in index order, no sorting), each entered as its place in cell order (the
 row its sums build up in), and :func:`build_grid` notes where each sheep sits in its
-own cell's list. The candidates j > i for sheep i are then the rest of that
-list, in increasing index: the kernel's pair loop (each pair i < j once, i increasing)
-adds every neighbour term in the reference's order, increasing partner index, and
-stays bit-equal to it. Below GRID_MIN_N sheep every j > i is a candidate.
+own cell's list. The candidates j > i for sheep i are then the rest of that list, in
+increasing index: the kernel's pair loop (each pair i < j once, i increasing) adds
+every neighbour term in the reference's order, increasing partner index, and stays
+bit-equal to it. Below GRID_MIN_N sheep every j > i is a candidate.
 Compiled by ``kernel_jit`` (cached, no fastmath, no threads). Three small LLVM
 intrinsics do vector work numba does not emit by itself (8 candidates tested at once,
 8 near pairs' sqrt and quotients at once, a sheep's near pairs added up in 4-lane
@@ -104,12 +104,13 @@ def _near_terms8(typingctx, near_x, near_y, near_d, records, m, r_floor):
 @intrinsic
 def _accumulate_near(typingctx, acc, records, near, near_d, first, stop, r, q, heads):
     """Sheep i's near pairs into the sums, in slot order (increasing j): for each slot m
-    in first .. stop - 1 with 0 < near_d[m] < r (N_i(t)) and j = near[m] (j's place), i's row
-    (at 8 q) gets (sep x, sep y, coh x, coh y) += records[4 m : 4 m + 4] (psi, phi) and (ali x,
-    ali y, count, spare) += j's heading row (h_x, h_y, 1, 0) at heads + 4 j, and j's row
-    the opposite: -= the same records, += i's heading row. i's two 4-lane sums stay in
-    registers through the loop; each lane is the scalar code's own IEEE addition, in the
-    same order (x - (-y) is x + y exactly), so the sums are bit-equal to it."""
+    in first .. stop - 1 with 0 < near_d[m] < r (N_i(t)) and j = near[m] (the partner's
+    place in cell order), i's row (at 8 q) gets (sep x, sep y, coh x, coh y) +=
+    records[4 m : 4 m + 4] (psi, phi) and (ali x, ali y, count, spare) += j's heading
+    row (h_x, h_y, 1, 0) at heads + 4 j, and j's row the opposite: -= the same records,
+    += i's heading row. i's two 4-lane sums stay in registers through the loop; each
+    lane is the scalar code's own IEEE addition, in the same order (x - (-y) is x + y
+    exactly), so the sums are bit-equal to it."""
 
     def codegen(context, builder, signature, args):
         def data(k):
@@ -159,8 +160,8 @@ def _gather_near8(
 ):
     """Of the candidates in slots m .. min(m + 8, stop) - 1 of the grid's lists, those with
     |p_j - p_i|^2 < reach2 appended at n to near (the list's entry: j's place in cell
-    order) and near_x, near_y, near_d
-    (offset, squared distance) in slot order; returns the new count. One 8-lane pass
+    order) and near_x, near_y, near_d (offset, squared distance) in slot order; returns
+    the new count. One 8-lane pass
     (the same IEEE subtractions, products and sum per lane as the scalar form), then the
     same slots written by what the CPU does best: with AVX-512 LLVM's compress-stores
     (vcompress); with AVX2 a left-pack by table (:func:`_left_packed`); else 8
@@ -296,8 +297,8 @@ def grid_work(N):
     """Scratch for :func:`neighbour_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists (each listed sheep's place in
-    cell order) [9 N + 8], sheep per cell [cells],
-    each sheep's place in cell order [N], the listed sheep's positions [2, 9 N + 8]; the
+    cell order) [9 N + 8], sheep per cell [cells], each sheep's place in cell order [N],
+    the listed sheep's positions [2, 9 N + 8]; the
     lists and places start as the identity, the one list used below GRID_MIN_N), a run
     of sheep's near partners (S = NEAR_BLOCK + N + 8: place [S]; offset x, y and squared
     distance, then distance [3, S]; psi and phi of each, 4 slots a partner [4 S]; where
