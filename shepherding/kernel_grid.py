@@ -293,17 +293,29 @@ def _left_packed(builder, gathered, within, n, data):
     return n
 
 
+def _aligned_zeros(*shape):
+    """Zeros of this shape whose data starts on a 64-byte line (NumPy aligns to 16), so
+    the kernel's 4-lane rows and 8-lane blocks at multiples of 4 and 8 never straddle
+    one. A row of sums at 16 or 48 bytes into a line took 5-7 % longer at N = 1,000 than
+    at 0 or 32 in a scratch timing of :func:`neighbour_sums` (issue 16, session 14)."""
+    size = math.prod(shape)
+    raw = np.zeros(size + 8)
+    skip = (-raw.ctypes.data % 64) // 8
+    return raw[skip : skip + size].reshape(shape)
+
+
 def grid_work(N):
     """Scratch for :func:`neighbour_sums`, reused between steps: the grid (cell of each
     sheep [N], each sheep's slot in its own cell's list [N], first slot of each cell's
     list and one past the last [cells + 1], the lists (each listed sheep's place in
     cell order) [9 N + 8], sheep per cell [cells], each sheep's place in cell order [N],
-    the listed sheep's positions [2, 9 N + 8]; the
-    lists and places start as the identity, the one list used below GRID_MIN_N), a run
-    of sheep's near partners (S = NEAR_BLOCK + N + 8: place [S]; offset x, y and squared
-    distance, then distance [3, S]; psi and phi of each, 4 slots a partner [4 S]; where
-    each sheep's start [N + 1]) and the sums in cell order (a row of 8 a sheep, then a
-    heading row of 4: [12 N])."""
+    the listed sheep's positions [2, 9 N + 8]; the lists and places start as the
+    identity, the one list used below GRID_MIN_N), a run of sheep's near partners
+    (S = NEAR_BLOCK + N + 8, rounded up to a multiple of 8: place [S]; offset x, y and
+    squared distance, then distance [3, S]; psi and phi of each, 4 slots a partner
+    [4 S]; where each sheep's start [N + 1]) and the sums in cell order (a row of 8 a
+    sheep, then a heading row of 4: [12 N]). The near partners' rows, their psi and phi
+    and the sums start on 64-byte lines (:func:`_aligned_zeros`)."""
     cells = CELLS_PER_SHEEP * N + 16
     grid = (
         np.empty(N, np.int64),
@@ -314,14 +326,14 @@ def grid_work(N):
         np.arange(N, dtype=np.int64),
         np.zeros((2, 9 * N + 8)),
     )
-    size = NEAR_BLOCK + N + 8
+    size = -(-(NEAR_BLOCK + N + 8) // 8) * 8
     near = (
         np.empty(size, np.int64),
-        np.zeros((3, size)),
-        np.zeros(4 * size),
+        _aligned_zeros(3, size),
+        _aligned_zeros(4 * size),
         np.empty(N + 1, np.int64),
     )
-    return grid, near, np.empty(12 * N)
+    return grid, near, _aligned_zeros(12 * N)
 
 
 @kernel_jit
