@@ -62,14 +62,19 @@ def _flock(kind: str, N: int, rng) -> np.ndarray:
     return centres[rng.integers(0, 8, N)] + _disc(rng, N, 6.0)
 
 
-def _listed_sheep(grid, sheep, i):
+def _sheep_by_place(grid, N):
+    """The sheep at each place in cell order: the grid's places must be a permutation."""
+    place = grid[0][5]
+    assert sorted(place.tolist()) == list(range(N))
+    return np.argsort(place)
+
+
+def _listed_sheep(grid, sheep, by_place, i):
     """The sheep (indices) the grid lists as sheep i's candidates j > i. The lists hold
-    each sheep's place in cell order, a permutation, with its position beside it."""
+    each sheep's place in cell order, with its position beside it."""
     first, stop = later_partners(i, grid)
-    place, positions = grid[0][5], grid[0][6]
-    assert sorted(place.tolist()) == list(range(len(sheep)))
-    listed = np.argsort(place)[grid[0][3][first:stop]]
-    np.testing.assert_array_equal(positions[:, first:stop].T, sheep[listed])
+    listed = by_place[grid[0][3][first:stop]]
+    np.testing.assert_array_equal(grid[0][6][:, first:stop].T, sheep[listed])
     return listed
 
 
@@ -84,8 +89,9 @@ def test_grid_lists_every_neighbour_in_increasing_index(kind, N):
     grid = grid_work(N)
     build_grid(sheep, PARAMS.r, grid)
     distance = np.linalg.norm(sheep[None, :, :] - sheep[:, None, :], axis=-1)
+    by_place = _sheep_by_place(grid, N)
     for i in range(N):
-        candidates = _listed_sheep(grid, sheep, i)
+        candidates = _listed_sheep(grid, sheep, by_place, i)
         assert np.all(np.diff(candidates) > 0) and (len(candidates) == 0 or candidates[0] > i)
         near = np.flatnonzero(distance[i] < PARAMS.r * 1.001)
         assert set(near[near > i]) <= set(candidates.tolist()), i
@@ -101,8 +107,9 @@ def test_a_sheep_far_away_or_not_finite_hides_no_neighbour(far):
     build_grid(sheep, PARAMS.r, grid)
     with np.errstate(invalid="ignore", over="ignore"):
         distance = np.linalg.norm(sheep[None, :, :] - sheep[:, None, :], axis=-1)
+    by_place = _sheep_by_place(grid, 300)
     for i in range(300):
-        candidates = _listed_sheep(grid, sheep, i)
+        candidates = _listed_sheep(grid, sheep, by_place, i)
         if not np.isfinite(far):
             np.testing.assert_array_equal(candidates, np.arange(i + 1, 300))
         near = np.flatnonzero(distance[i] < PARAMS.r)
