@@ -639,13 +639,13 @@ def _keep_distance(sheep, k, qx, qy, model, occluded, work, distance):
             n_seen += 0.0 < distance[j] < r_shepherd
         occlusion_visible(sheep, qx, qy, distance, n_seen, model[THETA], work, k)
     flat, n = _flat(sheep), 0
-    everyone = not occluded
+    unfiltered = not occluded  # every sheep of N'_k counts
     for j in range(N):  # every sheep's term, without a branch: the quotients vectorise
         d = distance[j]
         # N'_k(t) (FAT-OCC: and kept, stale outside N'_k). kept[j] is read in every
         # case: read only after a test of occluded, or only for d < r' (`and`), it kept
         # the loop from vectorising, at twice its cost (issue 16, session 14)
-        member = (0.0 < d < r_shepherd) & (kept[j] | everyone)
+        member = (0.0 < d < r_shepherd) & (kept[j] | unfiltered)
         scale = _psi_scale(d, r_floor)
         px, py = (flat[2 * j] - qx) / scale, (flat[2 * j + 1] - qy) / scale
         unit_x[j] = px if member else 0.0
