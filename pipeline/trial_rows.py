@@ -6,10 +6,12 @@ what they are sent.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
 import json
+import sys
 import time
 
 from shepherding import ALGORITHMS, MODEL_VERSION, Params, simulate
@@ -100,7 +102,27 @@ def trial_rows(specs: list[TrialSpec]) -> list[dict]:
 
 def load_kernel() -> None:
     """Load the compiled kernel into this process (numba's import and its cached
-    functions, 0.5 s), as a worker's first trial would: one step of a paper trial, of
+    functions, 0.6 s), as a worker's first trial would: one step of a paper trial, of
     the first algorithm of the table the kernel runs."""
     algorithm = next(name for name in ALGORITHMS if "fast" in lookup(name).backends)
-    simulate(algorithm, 1, "bottom_left", 0, Params(max_steps=1), backend="fast")
+    with _numba_without_blas():
+        simulate(algorithm, 1, "bottom_left", 0, Params(max_steps=1), backend="fast")
+
+
+@contextlib.contextmanager
+def _numba_without_blas():
+    """numba, loading its NumPy support (numba.np.arraymath) at the first compiled call,
+    imports scipy.linalg only to record whether BLAS is there: 0.3 s of the 0.9 s a
+    worker took to load the kernel, before its first trial. While numba loads, scipy.linalg
+    is unimportable here, so numba records no BLAS. What that changes: np.correlate and
+    np.convolve compiled in this process would sum with numba's own loop, not BLAS's
+    (the kernel calls neither); np.dot and np.linalg import scipy.linalg again when
+    compiled, as before."""
+    if "scipy.linalg" in sys.modules or "numba.np.arraymath" in sys.modules:
+        yield
+        return
+    sys.modules["scipy.linalg"] = None  # an import of it raises ImportError
+    try:
+        yield
+    finally:
+        del sys.modules["scipy.linalg"]

@@ -316,3 +316,26 @@ def test_workers_start_with_hydra_only_for_a_local_sweep_into_an_empty_store(tmp
     folder.mkdir(parents=True)
     (folder / "part-0.parquet").write_bytes(b"")
     assert workers("-m", "algo=proposed,fat", fresh) == 0
+
+
+def test_a_worker_loads_the_kernel_without_scipy_linalg():
+    """A local worker's start (pipeline.trial_rows.load_kernel) keeps numba from importing
+    scipy.linalg for its BLAS check; afterwards scipy.linalg imports, np.dot compiles, and
+    the trial is the one the test process computes."""
+    probe = (
+        "import sys\n"
+        "from pipeline.trial_rows import load_kernel\n"
+        "load_kernel()\n"
+        "print('scipy.linalg' in sys.modules, 'numba.np.arraymath' in sys.modules)\n"
+        "import numba, numpy as np, scipy.linalg\n"
+        "print(numba.njit(lambda a: np.dot(a, a))(np.ones(3)))\n"
+        "from shepherding import simulate\n"
+        "print(simulate('fat_occ', 3, 'surrounding', 4).path_length.hex())\n"
+    )
+    lines = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True
+    ).stdout.split()
+    from shepherding import simulate
+
+    expected = simulate("fat_occ", 3, "surrounding", 4).path_length.hex()
+    assert lines == ["False", "True", "3.0", expected]
