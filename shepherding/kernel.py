@@ -47,6 +47,7 @@ from shepherding.kernel_bearing import (
 )
 from shepherding.kernel_cache import kernel_jit
 from shepherding.kernel_grid import grid_work, neighbour_sums
+from shepherding.kernel_work import fresh_work
 from shepherding.params import TARGET_SCOPES, UPDATES, Params
 from shepherding.results import SimulationResult, Trajectory
 
@@ -1179,7 +1180,7 @@ def simulate_fast(
     world, prev_move = World(sheep, shepherds, _mask(None, M), _mask(None, M)), np.zeros((N, 2))
     code, model = rule_codes(algorithm), pack_model(params)
     run = run_steps_in_turn if params.update == "sequential" else run_steps
-    work = trial_work(N, M)
+    work = fresh_work(trial_work, N, M)
     steps, travelled, success, inside = 0, 0.0, False, 0
     while steps < params.max_steps and not success:
         block = np.empty((0, M, N + M, 2)) if noise is None else _noise(next(noise), (M, N + M, 2))

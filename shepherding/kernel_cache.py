@@ -27,6 +27,7 @@ KERNEL_MODULES = (
     "kernel_grid",
     "kernel_bearing",
     "kernel_cache",
+    "kernel_work",
     "algorithms",
     "params",
     "choices",
