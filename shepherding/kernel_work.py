@@ -2,11 +2,12 @@
 
 Allocating the 35 arrays of :func:`shepherding.kernel.trial_work` took 67 us (128 us
 just after a trial had run, with the caches cold): a fifth of a sweep worker's time
-outside the kernel. Here they are made once, laid out in one block, and before every
-trial the block is restored to the bytes they were made with (one copy: 7 us at
-N = 50, M = 10), so a trial starts from exactly what a fresh allocation gives it.
-Each thread keeps its own blocks (a cluster's worker may run trials in threads), one
-per (N, M), up to KEPT.
+outside the kernel (``benchmarks/sweep.py --inside``). Here they are made once, laid
+out in one block, and before every trial the block is restored to the bytes they were
+made with (one copy: 7 us at N = 50, M = 10), so a trial starts from exactly what a
+fresh allocation gives it. Each thread keeps its own blocks (a cluster's worker may run
+trials in threads), one per (N, M), up to KEPT_BYTES in all; a trial whose buffers
+would not fit gets fresh ones.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import threading
 
 import numpy as np
 
-KEPT = 8  # (N, M) blocks a thread keeps; a sweep's worker meets a few
+KEPT_BYTES = 64 * 2**20  # a thread's kept blocks and their copies, in all (N = 2,000: 3.4 MB)
 LINE = 64  # every array starts on a cache line, as kernel_grid's aligned rows must
 
 _threads = threading.local()
@@ -29,9 +30,13 @@ def fresh_work(make, N: int, M: int):
     blocks = _threads.__dict__.setdefault("blocks", {})
     key = (make, N, M)
     if key not in blocks:
-        if len(blocks) == KEPT:
+        work = make(N, M)
+        size = 2 * sum(array.nbytes + LINE for array in _leaves(work))
+        if size > KEPT_BYTES:
+            return work
+        if size + sum(kept[1].nbytes * 2 for kept in blocks.values()) > KEPT_BYTES:
             blocks.clear()
-        blocks[key] = _laid_out(make(N, M))
+        blocks[key] = _laid_out(work)
     work, block, made = blocks[key]
     np.copyto(block, made)
     return work

@@ -9,9 +9,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from shepherding import Params, simulate
+from shepherding import Params, kernel_work, simulate
 from shepherding.kernel import trial_work
-from shepherding.kernel_work import KEPT, LINE, fresh_work
+from shepherding.kernel_work import LINE, fresh_work
 
 
 class Pair(NamedTuple):
@@ -51,7 +51,7 @@ def test_every_call_restores_what_the_buffers_were_made_with():
         np.testing.assert_array_equal(array, fresh)
 
 
-def test_each_thread_and_each_size_has_its_own_buffers():
+def test_each_thread_and_each_size_has_its_own_buffers(monkeypatch):
     mine = fresh_work(made, 4, 2)
     theirs = []
     thread = threading.Thread(target=lambda: theirs.append(fresh_work(made, 4, 2)))
@@ -59,8 +59,12 @@ def test_each_thread_and_each_size_has_its_own_buffers():
     thread.join()
     assert mine[2] is not theirs[0][2]
     assert fresh_work(made, 4, 3)[2].shape == (4, 3)
-    for n in range(KEPT + 1):  # more sizes than a thread keeps: all still fresh
+    monkeypatch.setattr(kernel_work, "KEPT_BYTES", 2**12)  # room for a few small blocks
+    for n in range(12):  # more sizes than the thread keeps: all still fresh
         np.testing.assert_array_equal(fresh_work(made, 6 + n, 1)[2], made(6 + n, 1)[2])
+    large = fresh_work(made, 400, 2)  # too large to keep: fresh buffers every time
+    assert large[2] is not fresh_work(made, 400, 2)[2]
+    np.testing.assert_array_equal(large[2], made(400, 2)[2])
 
 
 def test_the_kernel_sees_the_types_it_was_compiled_for():
