@@ -1,13 +1,14 @@
 """A trial's kernel buffers, kept from trial to trial instead of allocated for each.
 
-Allocating the 35 arrays of :func:`shepherding.kernel.trial_work` took 67 us (128 us
-just after a trial had run, with the caches cold): a fifth of a sweep worker's time
-outside the kernel (``benchmarks/sweep.py --inside``). Here they are made once, laid
-out in one block, and before every trial the block is restored to the bytes they were
-made with (one copy: 7 us at N = 50, M = 10), so a trial starts from exactly what a
-fresh allocation gives it. Each thread keeps its own blocks (a cluster's worker may run
-trials in threads), one per (N, M), up to KEPT_BYTES in all; a trial whose buffers
-would not fit gets fresh ones.
+Allocating the 35 arrays of :func:`shepherding.kernel.trial_work` took 67 us a trial
+in a scratch timing (128 us just after a trial had run, with the caches cold): about a
+fifth of a sweep worker's time outside the kernel. Here they are made once, laid out in
+one block, and before every trial the block is restored to the bytes they were made
+with (one copy: 7 us at N = 50, M = 10), so a trial starts from exactly what a fresh
+allocation gives it (``benchmarks/sweep.py --inside 25``: 327-432 us a trial outside
+the kernel, against 400 and 518 before; issue 16, session 16). Each thread keeps its
+own blocks (a cluster's worker may run trials in threads), one per (N, M), up to
+KEPT_BYTES in all; a trial whose buffers would not fit gets fresh ones.
 """
 
 from __future__ import annotations
