@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
+from pipeline.report.output import ReportOutput
 from pipeline.report.sensitivity import section
 from pipeline.sensitivity import CONF_DIR, Study, make_design, study_dir, trial_specs, write_study
 from pipeline.trial_rows import param_columns
@@ -172,8 +173,10 @@ def synthetic_report(outcomes: pd.DataFrame, rng: np.random.Generator) -> float:
                 )
             )
         trials = pd.concat(tables, ignore_index=True)
+        staged = Path(tmp) / "report"
+        staged.mkdir()
         start = time.perf_counter()
-        section(trials, tmp, Path(tmp), lambda message: None)
+        section(trials, tmp, ReportOutput(staged), lambda message: None)
         return time.perf_counter() - start
 
 
