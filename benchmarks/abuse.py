@@ -1,6 +1,6 @@
 """Tried as an adversary would: one printed line per case (issue 11's measure-and-report).
 
-    python benchmarks/abuse.py [--kills 20] [--seeds 20] [--only storm]
+    PYTHONPATH=$PWD python benchmarks/abuse.py [--kills 20] [--seeds 300] [--only storm]
 
 - kill -9 storm: a clean sweep is timed, then the same sweep into another store is killed
   (`kill -9` of its process group) --kills times and restarted, then run to completion;
@@ -92,9 +92,17 @@ def trials(results: Path) -> pd.DataFrame:
 def kill_storm(work: Path, kills: int, seeds: int, rng: random.Random) -> str:
     args = ["-m", "algo=fat,proposed", "M=1,3", f"n_seeds={seeds}", "sheep.N=100"]
     start = time.perf_counter()
-    code, _, err = done(sweep(*args, "results_dir=clean", cwd=work))
+    proc = sweep(*args, "results_dir=clean", cwd=work)
+    while stored(work / "clean") == 0 and proc.poll() is None:
+        time.sleep(0.01)
+    first_s = time.perf_counter() - start
+    code, _, err = done(proc)
     clean_s = time.perf_counter() - start
     assert code == 0, err
+    # Each kill lands within half the restart's share of the clean run's trial-storing
+    # time (its start-up, before the first stored trial, left out: every restart pays
+    # it), so the sweep is still running at the last kill.
+    window_s = (clean_s - first_s) / (2 * kills)
     storm_start, landed = time.perf_counter(), 0
     for _ in range(kills):
         before = stored(work / "storm")
@@ -104,7 +112,7 @@ def kill_storm(work: Path, kills: int, seeds: int, rng: random.Random) -> str:
         else:  # while trials are being computed and written
             while stored(work / "storm") == before and proc.poll() is None:
                 time.sleep(0.01)
-            time.sleep(rng.uniform(0.0, clean_s / kills))
+            time.sleep(rng.uniform(0.0, window_s))
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             landed += 1
@@ -269,7 +277,7 @@ def bad_inputs(work: Path) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kills", type=int, default=20)
-    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seeds", type=int, default=300)
     parser.add_argument("--only", help="run one case: bad, disk, ro, int, term, dask, storm")
     opts = parser.parse_args()
     rng = random.Random(2026)
