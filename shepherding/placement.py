@@ -137,7 +137,7 @@ def initial_state(pattern: str, M: int, seed: int, params: Params) -> tuple[np.n
 
     check_trial(pattern=pattern, M=M, seed=seed)
     sheep = _flock(seed, params.N, params.sheep_radius).copy()
-    return sheep, place_shepherds(pattern, M, stream(seed, SHEPHERD_STREAM), params)
+    return sheep, _shepherds(pattern, M, seed, params).copy()
 
 
 @functools.lru_cache(maxsize=1024)
@@ -147,3 +147,14 @@ def _flock(seed: int, N: int, sheep_radius: float) -> np.ndarray:
     sheep = uniform_disc(stream(seed, SHEEP_STREAM), N, sheep_radius)
     sheep.flags.writeable = False
     return sheep
+
+
+@functools.lru_cache(maxsize=16384)
+def _shepherds(pattern: str, M: int, seed: int, params: Params) -> np.ndarray:
+    """The shepherds at t = 0 (read-only: callers copy them). A sweep's worker meets each
+    (pattern, M, seed) again for every algorithm, and Params hold only values, so equal
+    Params place them alike; drawing them took 30 us warm and over 100 us after a trial.
+    16,384 keeps a sweep of 100 seeds x 3 placements x many M and settings."""
+    shepherds = place_shepherds(pattern, M, stream(seed, SHEPHERD_STREAM), params)
+    shepherds.flags.writeable = False
+    return shepherds

@@ -13,6 +13,7 @@ import pytest
 from shepherding import ALGORITHMS, PATTERNS, Params, initial_state, simulate, step
 from shepherding.placement import place_shepherds
 from shepherding.reference import in_goal
+from shepherding.streams import SHEPHERD_STREAM, stream
 
 P = Params()
 
@@ -151,8 +152,6 @@ def test_flock_and_shepherds_use_different_streams():
 def test_a_stream_is_numpys_default_rng_of_its_seed_sequence(seed, slot):
     """The kept seed words give the generator default_rng gives, on a first and a repeated
     call, and each call starts the stream afresh."""
-    from shepherding.streams import stream
-
     expected = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(slot,)))
     wanted = expected.random(64)
     first, again = stream(seed, slot), stream(seed, slot)
@@ -169,6 +168,26 @@ def test_the_kept_flock_cannot_be_changed_through_a_trial():
     again, _ = initial_state("top_right", 3, 5, P)
     assert again.tobytes() == drawn.tobytes() and again.flags.writeable
     assert initial_state("bottom_left", 2, 5, P.replace(sheep_radius=40))[0].max() <= 40
+
+
+def test_the_kept_shepherds_cannot_be_changed_through_a_trial():
+    """initial_state hands out a copy of the shepherds it keeps for (pattern, M, seed,
+    params): moving them leaves the next trial's start as drawn, and any other key draws
+    its own (the same as a fresh stream gives)."""
+    _, shepherds = initial_state("surrounding", 4, 7, P)
+    drawn = shepherds.copy()
+    shepherds += 1000.0
+    _, again = initial_state("surrounding", 4, 7, P)
+    assert again.tobytes() == drawn.tobytes() and again.flags.writeable
+    wider = P.replace(placement_distance=P.placement_distance + 10)
+    for pattern, M, seed, params in [
+        ("top_right", 4, 7, P),
+        ("surrounding", 5, 7, P),
+        ("surrounding", 4, 8, P),
+        ("surrounding", 4, 7, wider),
+    ]:
+        fresh = place_shepherds(pattern, M, stream(seed, SHEPHERD_STREAM), params)
+        assert initial_state(pattern, M, seed, params)[1].tobytes() == fresh.tobytes()
 
 
 # --- determinism ---------------------------------------------------------------------------
