@@ -7,8 +7,9 @@
   its trials are compared with the clean run's, trial by trial. A quarter of the kills
   land at a random moment of start-up; the rest at a random moment after the restart's
   first stored trial (so every such kill interrupts computing and writing).
-- full disk (a 256 KiB tmpfs), read-only store (a read-only bind mount), Ctrl-C (SIGINT
-  to the process group), SIGTERM, a lost dask scheduler, every bad input of issue 11.
+- full disk (a 64 KiB tmpfs, as tests/test_failing.py's), read-only store (a read-only
+  bind mount), Ctrl-C (SIGINT to the process group), SIGTERM, a lost dask scheduler,
+  every bad input of issue 11.
 
 Needs root for the mounts (the cases say so when they cannot mount). Run from the
 repository root with PYTHONPATH=$PWD.
@@ -132,7 +133,7 @@ def kill_storm(work: Path, kills: int, seeds: int, rng: random.Random) -> str:
 
 
 def disk_full(work: Path) -> str:
-    with tmpfs(work / "disk", "256k") as disk:
+    with tmpfs(work / "disk", "64k") as disk:
         if disk is None:
             return "disk full: SKIPPED (mount -t tmpfs refused: not root?)"
         start = time.perf_counter()
@@ -140,7 +141,7 @@ def disk_full(work: Path) -> str:
         took = time.perf_counter() - start
         temps = [p for p in disk.rglob("*") if p.name.startswith(store.TEMP_PREFIX)]
         return (
-            f"disk full (256 KiB tmpfs): exit {code} after {took:.1f} s, jobs finished "
+            f"disk full (64 KiB tmpfs): exit {code} after {took:.1f} s, jobs finished "
             f"{len(ran_counts(out))} of 4, {len(temps)} temporary files left; "
             f"{last_line(err)}"
         )
